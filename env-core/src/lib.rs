@@ -1,0 +1,9 @@
+//! # env-core: the Geyer & Herr (2010) neuromuscular reflex walker
+//!
+//! The engine of VppWalker: model parameters, planar multibody dynamics, ground contact,
+//! Hill-type muscles, spinal reflexes, the integrator and the trajectory recorder. Python
+//! (`py-gym`) and the network bridge (`zenoh-bridge`) are layers above this crate; it knows
+//! nothing of either.
+//!
+//! The pipeline follows `shared/docs/design.md`: [`params`] (immutable) <- `body`, `contact`,
+//! `muscle`, `reflex` <- `sim`.
