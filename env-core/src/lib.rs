@@ -7,3 +7,15 @@
 //!
 //! The pipeline follows `shared/docs/design.md`: [`params`] (immutable) <- `body`, `contact`,
 //! `muscle`, `reflex` <- `sim`.
+
+pub mod body;
+pub mod contact;
+pub mod error;
+pub mod muscle;
+pub mod params;
+pub mod reflex;
+pub mod sim;
+
+pub use error::ModelError;
+pub use params::Model;
+pub use sim::{GaitSummary, SimOptions, Status, Trajectory, Walker};

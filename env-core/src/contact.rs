@@ -1,0 +1,328 @@
+//! Ground contact: (point position, velocity, friction state, terrain) → contact force; and the
+//! stick/slide friction state machine updated between integration steps.
+//!
+//! Spec §2 (model-spec.md). The vertical force is a nonlinear spring-damper that only pushes;
+//! the horizontal force is a stiction spring anchored where the point stuck, or Coulomb sliding.
+//! The friction mode and anchor are discrete states: they change only at step boundaries
+//! ([`ContactPoint::update`]), never inside the stages of a Runge-Kutta step.
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+use crate::params::GroundParams;
+
+/// Ground height profile under the walker.
+///
+/// A step-down is a vertical edge at `edge_x`: the ground is at 0 before it and at `−drop`
+/// beyond it (metrics-spec §6). The vertical face of the edge exerts no force.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Ground {
+    /// Position of the edge (m); `None` is flat ground.
+    pub edge_x: Option<f64>,
+    /// Height of the drop beyond the edge (m, positive = down).
+    pub drop: f64,
+}
+
+impl Ground {
+    /// Flat ground at y = 0.
+    pub const FLAT: Ground = Ground {
+        edge_x: None,
+        drop: 0.0,
+    };
+
+    /// Ground height at `x` (m).
+    pub fn height(&self, x: f64) -> f64 {
+        match self.edge_x {
+            Some(edge) if x >= edge => -self.drop,
+            _ => 0.0,
+        }
+    }
+}
+
+/// Friction mode of one contact point (spec §2.2, item 3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Friction {
+    /// Held by the stiction spring at `anchor`.
+    #[default]
+    Stick,
+    /// Coulomb sliding.
+    Slide,
+}
+
+/// How the stick/slide transitions are triggered.
+///
+/// The Simulink fires both transitions on *rising edges* of their conditions (spec §2.2): a point
+/// that starts sliding while already slower than `v_limit` keeps sliding until it has once been
+/// faster. `Level` re-tests the plain condition every step instead. UNVERIFIED which one the
+/// authors' solver effectively realises; `Edge` is the documented default.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionTrigger {
+    /// Transitions on rising edges of the conditions (Simulink hit-crossing semantics).
+    #[default]
+    Edge,
+    /// Transitions whenever the condition holds.
+    Level,
+}
+
+/// Discrete state of one contact point.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ContactPoint {
+    /// Kinematic contact flag `y ≤ y_g` (the skin sensor of the controller).
+    pub in_contact: bool,
+    /// Friction mode while in contact.
+    pub mode: Friction,
+    /// Stiction anchor x (m).
+    pub anchor: f64,
+    /// Last value of the stick→slide condition (for edge detection).
+    over_limit: bool,
+    /// Last value of the slide→stick condition.
+    slow: bool,
+}
+
+/// What happened to a contact point in one discrete update.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ContactEvent {
+    /// Nothing changed.
+    None,
+    /// The point touched down.
+    Touchdown,
+    /// The point left the ground.
+    Liftoff,
+}
+
+/// Vertical ground force `F_y = k·δ·max(0, 1 − ẏ/v_max)` for penetration δ ≥ 0 (spec §2.2 item 2).
+pub fn vertical_force(g: &GroundParams, penetration: f64, vy: f64) -> f64 {
+    if penetration <= 0.0 {
+        return 0.0;
+    }
+    g.k_y * penetration * (1.0 - vy / g.v_y_max).max(0.0)
+}
+
+/// Stiction spring force `−k·Δx·(1 + sgn(Δx)·ẋ/v_max)`, applied only while `F_y > 0` (unclipped).
+pub fn stick_force(g: &GroundParams, dx: f64, vx: f64, fy: f64) -> f64 {
+    if fy <= 0.0 {
+        return 0.0;
+    }
+    -g.k_x * dx * (1.0 + dx.signum() * vx / g.v_x_max)
+}
+
+/// Sliding force `−μ_slide·F_y·sgn(ẋ)`.
+pub fn slide_force(g: &GroundParams, vx: f64, fy: f64) -> f64 {
+    if vx == 0.0 {
+        0.0
+    } else {
+        -g.mu_slide * fy * vx.signum()
+    }
+}
+
+impl ContactPoint {
+    /// Ground force on this point at world position `p` and velocity `v` (spec §2.2 items 2-4).
+    /// The vertical force follows the geometry continuously; the horizontal force exists only
+    /// while the discrete contact flag is set.
+    pub fn force(
+        &self,
+        g: &GroundParams,
+        ground: &Ground,
+        p: Vector2<f64>,
+        v: Vector2<f64>,
+    ) -> Vector2<f64> {
+        let fy = vertical_force(g, ground.height(p.x) - p.y, v.y);
+        if !self.in_contact {
+            return Vector2::new(0.0, fy);
+        }
+        let fx = match self.mode {
+            Friction::Stick => stick_force(g, p.x - self.anchor, v.x, fy),
+            Friction::Slide => slide_force(g, v.x, fy),
+        };
+        Vector2::new(fx, fy)
+    }
+
+    /// Discrete update between integration steps: contact flag, touchdown reset, stick/slide
+    /// transitions (spec §2.2 item 3). At touchdown the point enters stick with the anchor at
+    /// the touchdown x, then the stick→slide test runs normally (the spec's "Rust equivalent").
+    pub fn update(
+        &mut self,
+        g: &GroundParams,
+        ground: &Ground,
+        trigger: FrictionTrigger,
+        p: Vector2<f64>,
+        v: Vector2<f64>,
+    ) -> ContactEvent {
+        let touching = p.y <= ground.height(p.x);
+        if !touching {
+            let was = self.in_contact;
+            *self = ContactPoint::default();
+            return if was {
+                ContactEvent::Liftoff
+            } else {
+                ContactEvent::None
+            };
+        }
+        let mut event = ContactEvent::None;
+        if !self.in_contact {
+            *self = ContactPoint {
+                in_contact: true,
+                mode: Friction::Stick,
+                anchor: p.x,
+                over_limit: false,
+                slow: false,
+            };
+            event = ContactEvent::Touchdown;
+        }
+        let fy = vertical_force(g, ground.height(p.x) - p.y, v.y);
+        let over = stick_force(g, p.x - self.anchor, v.x, fy).abs() > g.mu_stick * fy.abs();
+        let slow = v.x.abs() < g.v_limit;
+        let fires = |now: bool, before: bool| match trigger {
+            FrictionTrigger::Edge => now && !before,
+            FrictionTrigger::Level => now,
+        };
+        match self.mode {
+            Friction::Stick if fires(over, self.over_limit) => self.mode = Friction::Slide,
+            Friction::Slide if fires(slow, self.slow) => {
+                self.mode = Friction::Stick;
+                self.anchor = p.x;
+            }
+            _ => {}
+        }
+        // Re-evaluate the stick condition against a new anchor so a fresh stick is not "over".
+        self.over_limit = match self.mode {
+            Friction::Stick => {
+                stick_force(g, p.x - self.anchor, v.x, fy).abs() > g.mu_stick * fy.abs()
+            }
+            Friction::Slide => over,
+        };
+        self.slow = slow;
+        event
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn g() -> GroundParams {
+        GroundParams::default()
+    }
+
+    #[test]
+    fn vertical_force_is_spring_when_still_and_zero_when_rising_fast() {
+        let g = g();
+        assert!((vertical_force(&g, 0.01, 0.0) - 784.8).abs() < 1e-9);
+        assert_eq!(vertical_force(&g, 0.01, 0.05), 0.0);
+        assert!(vertical_force(&g, 0.01, -0.03) > 1.9 * 784.8);
+        assert_eq!(vertical_force(&g, -0.01, -1.0), 0.0);
+    }
+
+    #[test]
+    fn touchdown_enters_stick_at_the_touchdown_x() {
+        let g = g();
+        let mut c = ContactPoint::default();
+        let ev = c.update(
+            &g,
+            &Ground::FLAT,
+            FrictionTrigger::Edge,
+            Vector2::new(0.3, -1e-4),
+            Vector2::new(0.0, -0.1),
+        );
+        assert_eq!(ev, ContactEvent::Touchdown);
+        assert_eq!((c.mode, c.anchor), (Friction::Stick, 0.3));
+    }
+
+    #[test]
+    fn stick_switches_to_slide_just_above_mu_stick() {
+        let g = g();
+        let pen = 0.005;
+        let fy = vertical_force(&g, pen, 0.0);
+        // Static stick force k_x·Δx crosses μ_stick·F_y at Δx* = μ_stick·F_y/k_x.
+        let dx_star = g.mu_stick * fy / g.k_x;
+        for (dx, expect) in [
+            (0.99 * dx_star, Friction::Stick),
+            (1.01 * dx_star, Friction::Slide),
+        ] {
+            let mut c = ContactPoint::default();
+            c.update(
+                &g,
+                &Ground::FLAT,
+                FrictionTrigger::Edge,
+                Vector2::new(0.0, -pen),
+                Vector2::zeros(),
+            );
+            c.update(
+                &g,
+                &Ground::FLAT,
+                FrictionTrigger::Edge,
+                Vector2::new(dx, -pen),
+                Vector2::zeros(),
+            );
+            assert_eq!(c.mode, expect, "dx = {dx}, threshold {dx_star}");
+        }
+    }
+
+    #[test]
+    fn slide_switches_to_stick_below_v_limit_on_a_rising_edge() {
+        let g = g();
+        let pen = 0.005;
+        let mut c = ContactPoint::default();
+        c.update(
+            &g,
+            &Ground::FLAT,
+            FrictionTrigger::Edge,
+            Vector2::new(0.0, -pen),
+            Vector2::new(1.0, 0.0),
+        );
+        // Far past the anchor: slides.
+        c.update(
+            &g,
+            &Ground::FLAT,
+            FrictionTrigger::Edge,
+            Vector2::new(0.1, -pen),
+            Vector2::new(1.0, 0.0),
+        );
+        assert_eq!(c.mode, Friction::Slide);
+        c.update(
+            &g,
+            &Ground::FLAT,
+            FrictionTrigger::Edge,
+            Vector2::new(0.11, -pen),
+            Vector2::new(0.011, 0.0),
+        );
+        assert_eq!(c.mode, Friction::Slide, "0.011 m/s is above v_limit");
+        c.update(
+            &g,
+            &Ground::FLAT,
+            FrictionTrigger::Edge,
+            Vector2::new(0.12, -pen),
+            Vector2::new(0.009, 0.0),
+        );
+        assert_eq!((c.mode, c.anchor), (Friction::Stick, 0.12));
+    }
+
+    #[test]
+    fn edge_trigger_keeps_a_slow_slip_sliding_but_level_does_not() {
+        let g = g();
+        let pen = 0.005;
+        for (trigger, expect) in [
+            (FrictionTrigger::Edge, Friction::Slide),
+            (FrictionTrigger::Level, Friction::Stick),
+        ] {
+            let mut c = ContactPoint::default();
+            let slow = Vector2::new(0.001, 0.0);
+            c.update(&g, &Ground::FLAT, trigger, Vector2::new(0.0, -pen), slow);
+            c.update(&g, &Ground::FLAT, trigger, Vector2::new(0.1, -pen), slow); // slips while slow
+            assert_eq!(c.mode, Friction::Slide);
+            c.update(&g, &Ground::FLAT, trigger, Vector2::new(0.1, -pen), slow);
+            assert_eq!(c.mode, expect, "{trigger:?}");
+        }
+    }
+
+    #[test]
+    fn step_down_ground_is_lower_beyond_the_edge() {
+        let ground = Ground {
+            edge_x: Some(1.0),
+            drop: 0.03,
+        };
+        assert_eq!(ground.height(0.99), 0.0);
+        assert_eq!(ground.height(1.0), -0.03);
+    }
+}

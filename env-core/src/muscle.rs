@@ -1,0 +1,307 @@
+//! Muscle-tendon units: joint angles → MTU lengths and lever arms (spec §4); (activation, fibre
+//! length, MTU length) → tendon force and fibre velocity (spec §5); forces → joint torques.
+//!
+//! All functions are pure. The force balance is the one the Simulink implements, with the
+//! parallel element inside the force-velocity denominator (spec §5.3, §11.1 #6).
+
+use crate::params::{ConstantLever, MtuParams, Muscle, MuscleParams, VariableLever};
+
+/// Lever arm of a variable-lever attachment, `r0·cos(φ − φ_max)` (spec §4.1).
+pub fn variable_lever(a: &VariableLever, phi: f64) -> f64 {
+    a.r0 * (phi - a.phi_max).cos()
+}
+
+/// Length change of a variable-lever attachment, `ρ·r0·[sin(φ_ref − φ_max) − sin(φ − φ_max)]`.
+pub fn variable_length_change(a: &VariableLever, phi: f64) -> f64 {
+    a.rho * a.r0 * ((a.phi_ref - a.phi_max).sin() - (phi - a.phi_max).sin())
+}
+
+/// Length change of a hip attachment, `ρ·r0·(φ − φ_ref)` (sign applied by the caller).
+pub fn constant_length_change(a: &ConstantLever, phi: f64) -> f64 {
+    a.rho * a.r0 * (phi - a.phi_ref)
+}
+
+/// MTU lengths and lever arms of one leg at joint angles (ankle, knee, hip).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LegGeometry {
+    /// MTU lengths (m), in [`Muscle::ALL`] order.
+    pub length: [f64; 7],
+    /// Lever arms (m): SOL, TA, GAS at the ankle.
+    pub ankle_levers: [f64; 3],
+    /// Lever arms (m): VAS, GAS at the knee, HAM at the knee.
+    pub knee_levers: [f64; 3],
+    /// Lever arms (m): GLU, HAM at the hip, HFL.
+    pub hip_levers: [f64; 3],
+}
+
+/// MTU lengths and levers of one leg (spec §4.2).
+pub fn leg_geometry(p: &MuscleParams, [ankle, knee, hip]: [f64; 3]) -> LegGeometry {
+    let a = &p.attachments;
+    let l0 = |m: Muscle| p.of(m).l_opt + p.of(m).l_slack;
+    let length = [
+        l0(Muscle::Sol) + variable_length_change(&a.sol, ankle),
+        l0(Muscle::Ta) - variable_length_change(&a.ta, ankle),
+        l0(Muscle::Gas) + variable_length_change(&a.gas_ankle, ankle)
+            - variable_length_change(&a.gas_knee, knee),
+        l0(Muscle::Vas) + variable_length_change(&a.vas, knee),
+        l0(Muscle::Ham)
+            - constant_length_change(&a.ham_hip, hip)
+            - variable_length_change(&a.ham_knee, knee),
+        l0(Muscle::Glu) - constant_length_change(&a.glu, hip),
+        l0(Muscle::Hfl) + constant_length_change(&a.hfl, hip),
+    ];
+    LegGeometry {
+        length,
+        ankle_levers: [
+            variable_lever(&a.sol, ankle),
+            variable_lever(&a.ta, ankle),
+            variable_lever(&a.gas_ankle, ankle),
+        ],
+        knee_levers: [
+            variable_lever(&a.vas, knee),
+            variable_lever(&a.gas_knee, knee),
+            variable_lever(&a.ham_knee, knee),
+        ],
+        hip_levers: [a.glu.r0, a.ham_hip.r0, a.hfl.r0],
+    }
+}
+
+/// Muscle joint torques (ankle, knee, hip) from MTU forces; extension positive (spec §4.3).
+pub fn joint_torques(g: &LegGeometry, f: &[f64; 7]) -> [f64; 3] {
+    use Muscle::*;
+    let [r_sol, r_ta, r_gas_a] = g.ankle_levers;
+    let [r_vas, r_gas_k, r_ham_k] = g.knee_levers;
+    let [r_glu, r_ham_h, r_hfl] = g.hip_levers;
+    [
+        r_sol * f[Sol.index()] + r_gas_a * f[Gas.index()] - r_ta * f[Ta.index()],
+        r_vas * f[Vas.index()] - r_gas_k * f[Gas.index()] - r_ham_k * f[Ham.index()],
+        r_glu * f[Glu.index()] + r_ham_h * f[Ham.index()] - r_hfl * f[Hfl.index()],
+    ]
+}
+
+/// Normalised tendon force `f_se = (ε/ε_ref)²` for ε > 0 (spec §5.3).
+pub fn tendon_force(p: &MuscleParams, m: &MtuParams, l_se: f64) -> f64 {
+    let eps = l_se / m.l_slack - 1.0;
+    if eps > 0.0 {
+        (eps / p.tendon_ref_strain).powi(2)
+    } else {
+        0.0
+    }
+}
+
+/// Force-length factor `exp(ln(c)·|(l̃ − 1)/w|³)`.
+pub fn force_length(p: &MuscleParams, l_norm: f64) -> f64 {
+    (p.c.ln() * ((l_norm - 1.0) / p.width).abs().powi(3)).exp()
+}
+
+/// Parallel elastic element, `((l̃ − 1)/w)²` beyond l_opt.
+pub fn parallel_elastic(p: &MuscleParams, l_norm: f64) -> f64 {
+    if l_norm > 1.0 {
+        ((l_norm - 1.0) / p.width).powi(2)
+    } else {
+        0.0
+    }
+}
+
+/// Buffer element, `((l̃ − (1 − w))/(w/2))²` below 1 − w.
+pub fn buffer_elastic(p: &MuscleParams, l_norm: f64) -> f64 {
+    let l_min = 1.0 - p.width;
+    if l_norm < l_min {
+        ((l_norm - l_min) / (0.5 * p.width)).powi(2)
+    } else {
+        0.0
+    }
+}
+
+/// Forward force-velocity relation f_v(ṽ) for ṽ in [−1, 1] (lengthening positive).
+pub fn force_velocity(p: &MuscleParams, v: f64) -> f64 {
+    let (n, k) = (p.eccentric_n, p.curvature_k);
+    if v <= 0.0 {
+        (1.0 + v) / (1.0 - k * v)
+    } else {
+        n + (n - 1.0) * (v - 1.0) / (7.56 * k * v + 1.0)
+    }
+}
+
+/// Inverse force-velocity relation ṽ(f_v) of the Simulink, with its linear eccentric
+/// continuation beyond f_v = N (spec §5.3).
+pub fn inverse_force_velocity(p: &MuscleParams, fv: f64) -> f64 {
+    let (n, k) = (p.eccentric_n, p.curvature_k);
+    if fv <= 1.0 {
+        (fv - 1.0) / (1.0 + k * fv)
+    } else if fv <= n {
+        let u = (fv - n) / (n - 1.0);
+        (1.0 + u) / (1.0 - 7.56 * k * u)
+    } else {
+        1.0 + 0.01 * (fv - n)
+    }
+}
+
+/// Tendon force (N) and fibre velocity dl_ce/dt (m/s) of one MTU (spec §5.3).
+pub fn contraction(
+    p: &MuscleParams,
+    m: &MtuParams,
+    activation: f64,
+    l_ce: f64,
+    l_mtu: f64,
+) -> (f64, f64) {
+    let l_norm = l_ce / m.l_opt;
+    let f_se = tendon_force(p, m, l_mtu - l_ce);
+    let f_be = buffer_elastic(p, l_norm);
+    let f_v = (f_se + f_be) / (activation * force_length(p, l_norm) + parallel_elastic(p, l_norm));
+    let v_norm = inverse_force_velocity(p, f_v);
+    (m.f_max * f_se, m.v_max * m.l_opt * v_norm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Muscle;
+
+    fn deg(x: f64) -> f64 {
+        x.to_radians()
+    }
+
+    /// Spec §4.5 check values: MTU lengths and l_ce0/l_opt at the initial posture.
+    #[test]
+    fn mtu_lengths_and_levers_match_spec_check_values() {
+        let p = MuscleParams::default();
+        let left = leg_geometry(&p, [deg(85.0), deg(175.0), deg(175.0)]);
+        let right = leg_geometry(&p, [deg(90.0), deg(175.0), deg(140.0)]);
+        let table = [
+            (Muscle::Sol, 0.29807, 0.952, 0.29605, 0.901),
+            (Muscle::Ta, 0.28844, 0.807, 0.29086, 0.848),
+            (Muscle::Gas, 0.45258, 1.052, 0.44975, 0.995),
+            (Muscle::Vas, 0.27571, 0.571, 0.27571, 0.571),
+            (Muscle::Ham, 0.38740, 0.774, 0.42161, 1.116),
+            (Muscle::Glu, 0.21818, 0.802, 0.24873, 1.079),
+            (Muscle::Hfl, 0.20564, 0.960, 0.17509, 0.683),
+        ];
+        for (m, l_left, n_left, l_right, n_right) in table {
+            let mp = p.of(m);
+            let i = m.index();
+            assert!(
+                (left.length[i] - l_left).abs() < 6e-6,
+                "{m:?} left {}",
+                left.length[i]
+            );
+            assert!(
+                (right.length[i] - l_right).abs() < 6e-6,
+                "{m:?} right {}",
+                right.length[i]
+            );
+            assert!(
+                ((left.length[i] - mp.l_slack) / mp.l_opt - n_left).abs() < 6e-4,
+                "{m:?}"
+            );
+            assert!(
+                ((right.length[i] - mp.l_slack) / mp.l_opt - n_right).abs() < 6e-4,
+                "{m:?}"
+            );
+        }
+        let levers = [
+            left.ankle_levers[0],
+            left.ankle_levers[1],
+            left.ankle_levers[2],
+            left.knee_levers[1],
+            left.knee_levers[0],
+            left.knee_levers[2],
+        ];
+        for (got, want) in levers
+            .iter()
+            .zip([0.0453, 0.0398, 0.0453, 0.0410, 0.0591, 0.0498])
+        {
+            assert!((got - want).abs() < 6e-5, "lever {got} vs {want}");
+        }
+    }
+
+    /// Spec §10.5: which way each muscle turns its joints.
+    #[test]
+    fn muscle_torque_signs_match_spec() {
+        let p = MuscleParams::default();
+        let g = leg_geometry(&p, [deg(90.0), deg(160.0), deg(170.0)]);
+        let torque = |m: Muscle| {
+            let mut f = [0.0; 7];
+            f[m.index()] = 1000.0;
+            joint_torques(&g, &f)
+        };
+        let sol = torque(Muscle::Sol);
+        assert!(
+            sol[0] > 0.0 && sol[1] == 0.0 && sol[2] == 0.0,
+            "SOL plantarflexes"
+        );
+        assert!(torque(Muscle::Ta)[0] < 0.0, "TA dorsiflexes");
+        let gas = torque(Muscle::Gas);
+        assert!(
+            gas[0] > 0.0 && gas[1] < 0.0,
+            "GAS plantarflexes and flexes the knee"
+        );
+        assert!(torque(Muscle::Vas)[1] > 0.0, "VAS extends the knee");
+        let ham = torque(Muscle::Ham);
+        assert!(
+            ham[1] < 0.0 && ham[2] > 0.0,
+            "HAM flexes the knee, extends the hip"
+        );
+        assert!(torque(Muscle::Glu)[2] > 0.0, "GLU extends the hip");
+        assert!(torque(Muscle::Hfl)[2] < 0.0, "HFL flexes the hip");
+    }
+
+    /// Extending a joint shortens its extensors: the length law and the lever agree in sign.
+    #[test]
+    fn extensors_shorten_as_their_joint_extends() {
+        let p = MuscleParams::default();
+        let a = leg_geometry(&p, [deg(90.0), deg(160.0), deg(170.0)]);
+        let b = leg_geometry(&p, [deg(91.0), deg(161.0), deg(171.0)]);
+        for m in [Muscle::Sol, Muscle::Vas, Muscle::Glu] {
+            assert!(b.length[m.index()] < a.length[m.index()], "{m:?}");
+        }
+        for m in [Muscle::Ta, Muscle::Hfl] {
+            assert!(b.length[m.index()] > a.length[m.index()], "{m:?}");
+        }
+    }
+
+    #[test]
+    fn force_velocity_and_its_inverse_round_trip() {
+        let p = MuscleParams::default();
+        for i in 0..=200 {
+            let v = -1.0 + i as f64 * 0.01;
+            let fv = force_velocity(&p, v);
+            assert!(
+                (inverse_force_velocity(&p, fv) - v).abs() < 1e-12,
+                "v = {v}"
+            );
+        }
+        assert_eq!(force_velocity(&p, 0.0), 1.0);
+        assert_eq!(force_velocity(&p, -1.0), 0.0);
+        assert!((force_velocity(&p, 1.0) - p.eccentric_n).abs() < 1e-12);
+        // The linear continuation is continuous at f_v = N.
+        assert!((inverse_force_velocity(&p, p.eccentric_n + 1e-12) - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn isometric_equilibrium_has_zero_fibre_velocity() {
+        let p = MuscleParams::default();
+        let m = *p.of(Muscle::Sol);
+        let (a, l_ce) = (0.6, 0.95 * m.l_opt);
+        // Tendon force equal to the isometric CE+PE force: f_v = 1 → ṽ = 0.
+        let f_iso = a * force_length(&p, 0.95) + parallel_elastic(&p, 0.95);
+        let eps = p.tendon_ref_strain * f_iso.sqrt();
+        let l_mtu = l_ce + m.l_slack * (1.0 + eps);
+        let (force, v) = contraction(&p, &m, a, l_ce, l_mtu);
+        assert!(v.abs() < 1e-12, "v = {v}");
+        assert!((force - m.f_max * f_iso).abs() < 1e-9);
+        // A longer MTU means more tendon force than the fibre holds: it lengthens.
+        assert!(contraction(&p, &m, a, l_ce, l_mtu + 1e-4).1 > 0.0);
+        assert!(contraction(&p, &m, a, l_ce, l_mtu - 1e-4).1 < 0.0);
+    }
+
+    #[test]
+    fn tendon_is_slack_at_the_initial_fibre_length() {
+        let p = MuscleParams::default();
+        let m = *p.of(Muscle::Vas);
+        assert_eq!(tendon_force(&p, &m, m.l_slack), 0.0);
+        assert!(
+            (tendon_force(&p, &m, m.l_slack * (1.0 + p.tendon_ref_strain)) - 1.0).abs() < 1e-12
+        );
+    }
+}

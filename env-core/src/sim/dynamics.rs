@@ -1,0 +1,361 @@
+//! One derivative evaluation and the integration schemes.
+//!
+//! Pipeline per evaluation (design.md, MuJoCo's order): kinematics → contact forces → MTU
+//! geometry → muscle contraction → joint torques and soft limits → sheet forces → equations of
+//! motion. Discrete states (friction modes, contact flags, stimulations) are inputs and stay fixed
+//! inside a step; they change only between steps (spec §7.3).
+
+use nalgebra::{SVector, Vector2};
+
+use crate::body::{coord, Kinematics, Leg, MatQ, Point, Skeleton, VecQ, NQ};
+use crate::contact::{ContactPoint, Ground};
+use crate::muscle::{contraction, joint_torques, leg_geometry};
+use crate::params::{JointLimitParams, Model, ThighModel};
+
+/// Number of muscles (7 per leg).
+pub const NM: usize = 14;
+/// Continuous state size: q, q̇, activations, fibre lengths.
+pub const NX: usize = 2 * NQ + 2 * NM;
+/// The continuous state `[q (11), q̇ (11), A (14), l_ce (14)]`; muscle `m` of leg `l` is at
+/// `l·7 + m`.
+pub type StateVec = SVector<f64, NX>;
+
+const QD: usize = NQ;
+const ACT: usize = 2 * NQ;
+const LCE: usize = 2 * NQ + NM;
+
+/// Read the generalised coordinates.
+pub fn q_of(x: &StateVec) -> VecQ {
+    x.fixed_rows::<NQ>(0).into_owned()
+}
+/// Read the generalised velocities.
+pub fn qd_of(x: &StateVec) -> VecQ {
+    x.fixed_rows::<NQ>(QD).into_owned()
+}
+/// Activation of muscle `k` (0..14).
+pub fn activation(x: &StateVec, k: usize) -> f64 {
+    x[ACT + k]
+}
+/// Fibre length of muscle `k` (m).
+pub fn fibre_length(x: &StateVec, k: usize) -> f64 {
+    x[LCE + k]
+}
+
+/// Assemble a continuous state.
+pub fn pack(q: &VecQ, qd: &VecQ, act: &[f64; NM], lce: &[f64; NM]) -> StateVec {
+    let mut x = StateVec::zeros();
+    x.fixed_rows_mut::<NQ>(0).copy_from(q);
+    x.fixed_rows_mut::<NQ>(QD).copy_from(qd);
+    for k in 0..NM {
+        x[ACT + k] = act[k];
+        x[LCE + k] = lce[k];
+    }
+    x
+}
+
+/// Derived constants, computed once per model.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    /// The parameter set.
+    pub model: Model,
+    /// Point chains and inertias.
+    pub skeleton: Skeleton,
+    /// F_max per muscle of one leg (N).
+    pub fmax: [f64; 7],
+    /// Sheet stiffness k_p (N/m).
+    pub sheet_k: f64,
+}
+
+impl Plant {
+    /// Derive the constants of a model.
+    pub fn new(model: Model) -> Self {
+        let skeleton = Skeleton::new(&model.body);
+        let fmax = core::array::from_fn(|i| model.muscles.mtu[i].f_max);
+        let sheet_k = model.body.sheet_stiffness();
+        Self {
+            model,
+            skeleton,
+            fmax,
+            sheet_k,
+        }
+    }
+
+    fn rigid_thighs(&self) -> bool {
+        self.model.body.thigh == ThighModel::RigidThigh
+    }
+}
+
+/// Everything one evaluation produces.
+#[derive(Clone, Debug)]
+pub struct Evaluation {
+    /// Kinematics at the evaluated state.
+    pub kin: Kinematics,
+    /// Joint-space mass matrix.
+    pub mass: MatQ,
+    /// Total generalised force (gravity, velocity products, contact, muscles, limits, sheets).
+    pub force: VecQ,
+    /// −∂force/∂q̇ of the stiff joint-limit and sheet laws (diagonal), for implicit damping.
+    pub damping: VecQ,
+    /// −∂force/∂q of the same laws (diagonal, clipped at 0).
+    pub stiffness: VecQ,
+    /// Fibre velocities dl_ce/dt (m/s).
+    pub lce_rate: [f64; NM],
+    /// MTU forces (N).
+    pub mtu_force: [f64; NM],
+    /// Ground forces on heel L, ball L, heel R, ball R (N).
+    pub contact_force: [Vector2<f64>; 4],
+}
+
+/// Soft-limit torque (spec §3.2) with its damping and stiffness for the implicit solve.
+fn limit_torque(
+    phi: f64,
+    rate: f64,
+    low: Option<f64>,
+    up: Option<f64>,
+    l: &JointLimitParams,
+) -> (f64, f64, f64) {
+    let (c, w) = (l.stiffness, l.w_max);
+    if let Some(up) = up.filter(|up| phi > *up) {
+        let gate = 1.0 + rate / w;
+        if gate > 0.0 {
+            let pen = phi - up;
+            return (-c * pen * gate, c * pen / w, c * gate);
+        }
+    } else if let Some(low) = low.filter(|low| phi < *low) {
+        let gate = 1.0 - rate / w;
+        if gate > 0.0 {
+            let pen = low - phi;
+            return (c * pen * gate, c * pen / w, c * gate);
+        }
+    }
+    (0.0, 0.0, 0.0)
+}
+
+impl Plant {
+    /// Evaluate the dynamics at continuous state `x`, given the discrete state.
+    pub fn evaluate(
+        &self,
+        x: &StateVec,
+        ground: &Ground,
+        contacts: &[ContactPoint; 4],
+    ) -> Evaluation {
+        let q = q_of(x);
+        let qd = qd_of(x);
+        let kin = self.skeleton.kinematics(&q, &qd);
+        self.evaluate_with(kin, x, ground, contacts)
+    }
+
+    /// [`Plant::evaluate`] with the kinematics already computed.
+    pub fn evaluate_with(
+        &self,
+        kin: Kinematics,
+        x: &StateVec,
+        ground: &Ground,
+        contacts: &[ContactPoint; 4],
+    ) -> Evaluation {
+        let m = &self.model;
+        let q = q_of(x);
+        let qd = qd_of(x);
+        let mut force = self.skeleton.gravity_minus_bias(&kin);
+        let mut damping = VecQ::zeros();
+        let mut stiffness = VecQ::zeros();
+
+        // Contact (spec §2).
+        let mut contact_force = [Vector2::zeros(); 4];
+        for (k, point) in Point::CONTACTS.iter().enumerate() {
+            let f = contacts[k].force(&m.ground, ground, kin.pos(*point), kin.vel(*point));
+            contact_force[k] = f;
+            force += kin.jac(*point).transpose() * f;
+        }
+
+        // Muscles (spec §4-§5) and joint soft limits (spec §3).
+        let mut lce_rate = [0.0; NM];
+        let mut mtu_force = [0.0; NM];
+        for leg in Leg::BOTH {
+            let joints = leg.joints();
+            let angles = joints.map(|j| q[j]);
+            let geo = leg_geometry(&m.muscles, angles);
+            let mut f = [0.0; 7];
+            for i in 0..7 {
+                let k = leg.index() * 7 + i;
+                let (fi, vi) = contraction(
+                    &m.muscles,
+                    &m.muscles.mtu[i],
+                    x[ACT + k],
+                    x[LCE + k],
+                    geo.length[i],
+                );
+                f[i] = fi;
+                mtu_force[k] = fi;
+                lce_rate[k] = vi;
+            }
+            let torque = joint_torques(&geo, &f);
+            let l = &m.limits;
+            let bounds = [
+                (Some(l.ankle_low), Some(l.ankle_up)),
+                (None, Some(l.knee_up)),
+                (None, Some(l.hip_up)),
+            ];
+            for (j, (&jq, (low, up))) in joints.iter().zip(bounds).enumerate() {
+                let (tl, d, s) = limit_torque(q[jq], qd[jq], low, up, l);
+                force[jq] += torque[j] + tl;
+                damping[jq] += d;
+                stiffness[jq] += s;
+            }
+        }
+
+        // Thigh sheets (spec §1.3): F = −k·s·(1 + sgn(s)·ṡ/v_max), unclipped.
+        let mass = self.skeleton.mass_matrix(&kin);
+        if !self.rigid_thighs() {
+            for leg in Leg::BOTH {
+                let sc = leg.sheet();
+                let (s, sd) = (q[sc], qd[sc]);
+                let v = m.body.sheet_v_max;
+                force[sc] += -self.sheet_k * s * (1.0 + s.signum() * sd / v);
+                damping[sc] += self.sheet_k * s.abs() / v;
+                stiffness[sc] += (self.sheet_k * (1.0 + s.signum() * sd / v)).max(0.0);
+            }
+        }
+        Evaluation {
+            kin,
+            mass,
+            force,
+            damping,
+            stiffness,
+            lce_rate,
+            mtu_force,
+            contact_force,
+        }
+    }
+
+    /// Load signal per leg before filtering (m of sheet compression): the sheet coordinate, or for
+    /// rigid thighs the constraint force on the locked coordinate over k_p (spec §6.3).
+    pub fn load_signal(&self, x: &StateVec, ev: &Evaluation, qdd: &VecQ) -> [f64; 2] {
+        Leg::BOTH.map(|leg| {
+            let sc = leg.sheet();
+            if self.rigid_thighs() {
+                let inertial: f64 = (0..NQ).map(|j| ev.mass[(sc, j)] * qdd[j]).sum();
+                let applied = ev.force[sc];
+                // λ = (M q̈)_s − Q_s keeps s̈ = 0; a compression s_eq = −λ/k_p would hold it.
+                (applied - inertial) / self.sheet_k
+            } else {
+                x[sc]
+            }
+        })
+    }
+}
+
+/// Solve `a·x = rhs` by Cholesky with the `locked` coordinates held at zero (their rows and
+/// columns replaced by the identity). `None` if `a` is not positive definite.
+fn solve_locked(mut a: MatQ, mut rhs: VecQ, locked: &[usize]) -> Option<VecQ> {
+    for &c in locked {
+        a.row_mut(c).fill(0.0);
+        a.column_mut(c).fill(0.0);
+        a[(c, c)] = 1.0;
+        rhs[c] = 0.0;
+    }
+    a.cholesky().map(|ch| ch.solve(&rhs))
+}
+
+/// Generalised accelerations `M⁻¹·Q` of an evaluation (locked coordinates give zero).
+pub fn accelerations(plant: &Plant, ev: &Evaluation) -> Option<VecQ> {
+    solve_locked(ev.mass, ev.force, locked_coordinates(plant))
+}
+
+/// Coordinates held fixed by the model (the sheets of rigid thighs).
+pub fn locked_coordinates(plant: &Plant) -> &'static [usize] {
+    if plant.rigid_thighs() {
+        &[coord::SHEET_L, coord::SHEET_R]
+    } else {
+        &[]
+    }
+}
+
+/// Activation dynamics `dA/dt = (S − A)/τ` (spec §5.3).
+fn activation_rate(plant: &Plant, x: &StateVec, stim: &[f64; NM]) -> [f64; NM] {
+    let tau = plant.model.muscles.tau;
+    core::array::from_fn(|k| (stim[k] - x[ACT + k]) / tau)
+}
+
+/// Time derivative of the continuous state.
+fn derivative(plant: &Plant, x: &StateVec, ev: &Evaluation, stim: &[f64; NM]) -> Option<StateVec> {
+    let qdd = accelerations(plant, ev)?;
+    let act = activation_rate(plant, x, stim);
+    let mut dx = StateVec::zeros();
+    dx.fixed_rows_mut::<NQ>(0)
+        .copy_from(&x.fixed_rows::<NQ>(QD));
+    dx.fixed_rows_mut::<NQ>(QD).copy_from(&qdd);
+    for k in 0..NM {
+        dx[ACT + k] = act[k];
+        dx[LCE + k] = ev.lce_rate[k];
+    }
+    Some(dx)
+}
+
+/// A fixed-step integration scheme.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scheme {
+    /// Semi-implicit (symplectic) Euler: velocities first, with the joint-limit and sheet
+    /// damping and stiffness taken implicitly (folded into the mass matrix, as MuJoCo does for
+    /// damping); ground contact and muscles explicit. Spec §7.3: within 0.1 % of the converged
+    /// reference at 20 µs.
+    #[default]
+    SemiImplicitEuler,
+    /// Classical fourth-order Runge-Kutta, every force explicit. The reference oracle at ≤ 10 µs.
+    Rk4,
+}
+
+/// Advance the continuous state by one step `h` from the evaluation `ev0` at `x`.
+/// Returns `None` if a mass matrix was not positive definite.
+pub fn integrate(
+    plant: &Plant,
+    scheme: Scheme,
+    h: f64,
+    x: &StateVec,
+    ev0: &Evaluation,
+    ground: &Ground,
+    contacts: &[ContactPoint; 4],
+    stim: &[f64; NM],
+) -> Option<StateVec> {
+    match scheme {
+        Scheme::SemiImplicitEuler => semi_implicit_euler(plant, h, x, ev0, stim),
+        Scheme::Rk4 => {
+            let f = |y: &StateVec| derivative(plant, y, &plant.evaluate(y, ground, contacts), stim);
+            let k1 = derivative(plant, x, ev0, stim)?;
+            let k2 = f(&(x + (0.5 * h) * k1))?;
+            let k3 = f(&(x + (0.5 * h) * k2))?;
+            let k4 = f(&(x + h * k3))?;
+            Some(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+        }
+    }
+}
+
+fn semi_implicit_euler(
+    plant: &Plant,
+    h: f64,
+    x: &StateVec,
+    ev: &Evaluation,
+    stim: &[f64; NM],
+) -> Option<StateVec> {
+    let qd = qd_of(x);
+    let mut a = ev.mass;
+    let mut rhs = h * ev.force;
+    for c in 0..NQ {
+        a[(c, c)] += h * ev.damping[c] + h * h * ev.stiffness[c];
+        rhs[c] -= h * h * ev.stiffness[c] * qd[c];
+    }
+    let dv = solve_locked(a, rhs, locked_coordinates(plant))?;
+    let qd_new = qd + dv;
+    let act = activation_rate(plant, x, stim);
+    let mut y = *x;
+    for c in 0..NQ {
+        y[QD + c] = qd_new[c];
+        y[c] += h * qd_new[c];
+    }
+    for k in 0..NM {
+        y[ACT + k] += h * act[k];
+        y[LCE + k] += h * ev.lce_rate[k];
+    }
+    Some(y)
+}

@@ -1,0 +1,594 @@
+//! The walker: model + state + integrator + discrete events; advances by any interval.
+//!
+//! One step of [`Walker`] (spec §7.3, §10): kinematics → fall check → discrete contact update
+//! (touchdown, stick/slide) → one dynamics evaluation → sensors → reflex controller (stimulations
+//! held over the step) → integration → divergence check. Discrete states change only here,
+//! between steps, never inside the stages of a Runge-Kutta step.
+
+pub mod dynamics;
+pub mod summary;
+pub mod trajectory;
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+use crate::body::{initial_coordinates, Kinematics, Leg, Point, VecQ};
+use crate::contact::{ContactEvent, ContactPoint, FrictionTrigger, Ground};
+use crate::error::ModelError;
+use crate::muscle::leg_geometry;
+use crate::params::{Model, Muscle};
+use crate::reflex::{LegSensors, ReflexState, Sensors};
+use dynamics::{Evaluation, Plant, Scheme, StateVec, NM};
+pub use summary::GaitSummary;
+pub use trajectory::Trajectory;
+
+/// Terrain of a run (metrics-spec §6 for the step-down).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Terrain {
+    /// Level ground at y = 0.
+    #[default]
+    Flat,
+    /// The ground beyond an edge is lowered by `height` (m, positive = down).
+    StepDown {
+        /// Drop height (m).
+        height: f64,
+        /// Where the edge is placed.
+        at: StepDownAt,
+    },
+}
+
+/// Placement of a step-down edge.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepDownAt {
+    /// A fixed edge at this x (m).
+    Distance(f64),
+    /// Synchronised to the gait: at the first touchdown of `leg` after `time`, the edge is placed
+    /// `margin` ahead of that foot's toe (heel x + foot length + margin), so the drop is met by
+    /// the other leg at its next touchdown, always in the same phase (metrics-spec §6 step 2).
+    TouchdownAfter {
+        /// Earliest time (s).
+        time: f64,
+        /// The leg whose touchdown places the edge.
+        leg: Leg,
+        /// Gap between that foot's toe and the edge (m).
+        margin: f64,
+    },
+}
+
+/// Fall criteria (model-spec §3.3; metrics-spec §5.3, whose thresholds are UNVERIFIED).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FallCriteria {
+    /// The run stops when the hip is lower than this above the ground below it (m). UNVERIFIED
+    /// threshold; 0.6 m is about 60 % of the initial hip height.
+    pub min_hip_height: f64,
+    /// Stop when a knee or the hip touches the ground.
+    pub non_foot_contact: bool,
+    /// Stop when a joint leaves the ranges of spec §3.3.
+    pub joint_ranges: bool,
+}
+
+impl Default for FallCriteria {
+    fn default() -> Self {
+        Self {
+            min_hip_height: 0.6,
+            non_foot_contact: true,
+            joint_ranges: true,
+        }
+    }
+}
+
+/// Options of a simulation run (everything that is not a model parameter).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimOptions {
+    /// Integration scheme.
+    pub scheme: Scheme,
+    /// Integration step (s). 20 µs with the default scheme is within 0.1 % of the converged
+    /// reference (spec §7.3); 30 µs already walks a wrong gait.
+    pub step: f64,
+    /// Trajectory sampling interval (s); `None` records nothing.
+    pub record_interval: Option<f64>,
+    /// Ground profile.
+    pub terrain: Terrain,
+    /// Stick/slide trigger semantics (spec §2.2).
+    pub friction_trigger: FrictionTrigger,
+    /// When a run counts as a fall.
+    pub fall: FallCriteria,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            scheme: Scheme::SemiImplicitEuler,
+            step: 20e-6,
+            record_interval: Some(1e-3),
+            terrain: Terrain::Flat,
+            friction_trigger: FrictionTrigger::Edge,
+            fall: FallCriteria::default(),
+        }
+    }
+}
+
+impl SimOptions {
+    /// The reference oracle: classical RK4 at 10 µs (spec §7.3: converged to 0.03 %).
+    pub fn reference() -> Self {
+        Self {
+            scheme: Scheme::Rk4,
+            step: 10e-6,
+            ..Self::default()
+        }
+    }
+
+    fn validate(&self) -> Result<(), ModelError> {
+        if !(self.step.is_finite() && self.step > 0.0 && self.step <= 1e-3) {
+            return Err(ModelError::Options(format!(
+                "step = {} s must be in (0, 1e-3]",
+                self.step
+            )));
+        }
+        if let Some(r) = self.record_interval {
+            if !(r.is_finite() && r >= self.step) {
+                return Err(ModelError::Options(format!(
+                    "record_interval = {r} s must be finite and at least the step {} s",
+                    self.step
+                )));
+            }
+        }
+        if let Terrain::StepDown { height, at } = self.terrain {
+            let at_ok = match at {
+                StepDownAt::Distance(x) => x.is_finite(),
+                StepDownAt::TouchdownAfter { time, margin, .. } => {
+                    time.is_finite() && margin.is_finite()
+                }
+            };
+            if !(height.is_finite() && (0.0..=1.0).contains(&height) && at_ok) {
+                return Err(ModelError::Options(format!(
+                    "invalid step-down {:?}",
+                    self.terrain
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Which joint left its range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Joint {
+    /// Ankle.
+    Ankle,
+    /// Knee.
+    Knee,
+    /// Hip.
+    Hip,
+}
+
+/// Why a run stopped early.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum FallReason {
+    /// A joint left its allowed interval (spec §3.3).
+    JointRange {
+        /// Leg.
+        leg: Leg,
+        /// Joint.
+        joint: Joint,
+        /// Its angle (deg).
+        angle_deg: f64,
+    },
+    /// The hip came too close to the ground.
+    PelvisLow {
+        /// Hip height above the ground below it (m).
+        height: f64,
+    },
+    /// A knee or the hip touched the ground.
+    NonFootContact {
+        /// `knee_left`, `knee_right` or `hip`.
+        point: String,
+    },
+    /// The state became non-finite or the mass matrix lost positive definiteness; the last
+    /// finite state is kept.
+    Diverged {
+        /// What failed.
+        what: String,
+    },
+}
+
+impl std::fmt::Display for FallReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FallReason::JointRange {
+                leg,
+                joint,
+                angle_deg,
+            } => write!(f, "{leg:?} {joint:?} out of range at {angle_deg:.1} deg"),
+            FallReason::PelvisLow { height } => write!(f, "hip {height:.3} m above ground"),
+            FallReason::NonFootContact { point } => write!(f, "{point} touched the ground"),
+            FallReason::Diverged { what } => write!(f, "diverged: {what}"),
+        }
+    }
+}
+
+/// Result of advancing the walker.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Status {
+    /// Still walking.
+    Running,
+    /// Stopped; the walker will not advance further.
+    Stopped(FallReason),
+}
+
+/// A leg touchdown or lift-off (leg contact = heel or ball on the ground).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GaitEvent {
+    /// Time (s).
+    pub time: f64,
+    /// Leg.
+    pub leg: Leg,
+    /// true = touchdown, false = lift-off.
+    pub touchdown: bool,
+    /// Ankle x of the left and right leg at the event (m).
+    pub ankle_x: [f64; 2],
+    /// Hip x at the event (m).
+    pub hip_x: f64,
+}
+
+/// Mutable state of a walker (continuous, discrete, controller memory).
+#[derive(Clone, Debug)]
+pub struct State {
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Continuous state `[q, q̇, A, l_ce]`.
+    pub x: StateVec,
+    /// Discrete contact states: heel L, ball L, heel R, ball R.
+    pub contacts: [ContactPoint; 4],
+    /// Reflex controller memory.
+    pub reflex: ReflexState,
+    /// Stimulations of the current step (left 0..7, right 7..14).
+    pub stimulation: [f64; NM],
+    /// Current ground profile.
+    pub ground: Ground,
+}
+
+/// Hook to change the stimulations the reflexes computed, before they are applied (used by the
+/// RL action modes). Arguments: the reflex stimulations (modifiable) and the state.
+pub type StimulationHook<'a> = &'a mut dyn FnMut(&mut [f64; NM], &State);
+
+/// The Geyer & Herr walker.
+#[derive(Clone, Debug)]
+pub struct Walker {
+    plant: Plant,
+    options: SimOptions,
+    state: State,
+    status: Status,
+    trajectory: Trajectory,
+    events: Vec<GaitEvent>,
+    next_record: f64,
+}
+
+impl Walker {
+    /// A walker at the initial conditions of spec §7.1.
+    pub fn new(model: Model, options: SimOptions) -> Result<Self, ModelError> {
+        model.validate()?;
+        options.validate()?;
+        let plant = Plant::new(model);
+        let m = &plant.model;
+        let (q, qd) = initial_coordinates(&m.initial);
+        let mut act = [0.0; NM];
+        let mut lce = [0.0; NM];
+        for leg in Leg::BOTH {
+            let geo = leg_geometry(&m.muscles, leg.joints().map(|j| q[j]));
+            for i in 0..7 {
+                act[leg.index() * 7 + i] = m.muscles.initial_activation;
+                // Tendon exactly at slack length: zero initial force (spec §5.4).
+                lce[leg.index() * 7 + i] = geo.length[i] - m.muscles.mtu[i].l_slack;
+            }
+        }
+        let ground = match options.terrain {
+            Terrain::StepDown {
+                height,
+                at: StepDownAt::Distance(x),
+            } => Ground {
+                edge_x: Some(x),
+                drop: height,
+            },
+            _ => Ground::FLAT,
+        };
+        let state = State {
+            time: 0.0,
+            steps: 0,
+            x: dynamics::pack(&q, &qd, &act, &lce),
+            contacts: [ContactPoint::default(); 4],
+            reflex: ReflexState::new(&m.controller, options.step),
+            stimulation: [m.controller.min_stimulation; NM],
+            ground,
+        };
+        Ok(Self {
+            plant,
+            options,
+            state,
+            status: Status::Running,
+            trajectory: Trajectory::default(),
+            events: Vec::new(),
+            next_record: 0.0,
+        })
+    }
+
+    /// The parameters.
+    pub fn model(&self) -> &Model {
+        &self.plant.model
+    }
+    /// The run options.
+    pub fn options(&self) -> &SimOptions {
+        &self.options
+    }
+    /// The current state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+    /// Running or stopped (with the reason).
+    pub fn status(&self) -> &Status {
+        &self.status
+    }
+    /// The recorded trajectory.
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+    /// Leg touchdowns and lift-offs so far.
+    pub fn events(&self) -> &[GaitEvent] {
+        &self.events
+    }
+    /// The derived model constants.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// Advance by `dt` seconds (rounded to whole steps) or until the walker stops.
+    pub fn advance(&mut self, dt: f64) -> &Status {
+        self.advance_with(dt, None)
+    }
+
+    /// [`Walker::advance`] with a hook that may modify the stimulations of every step.
+    pub fn advance_with(&mut self, dt: f64, hook: Option<StimulationHook<'_>>) -> &Status {
+        let n = (dt / self.options.step).round().max(0.0) as u64;
+        let mut no_hook = |_: &mut [f64; NM], _: &State| {};
+        let has_hook = hook.is_some();
+        let hook: StimulationHook<'_> = match hook {
+            Some(h) => h,
+            None => &mut no_hook,
+        };
+        for _ in 0..n {
+            if self.status != Status::Running {
+                break;
+            }
+            if let Err(reason) = self.step(has_hook.then_some(&mut *hook)) {
+                self.status = Status::Stopped(reason);
+            }
+        }
+        &self.status
+    }
+
+    /// Run until `seconds` of simulated time or a fall; returns the gait summary.
+    pub fn run(&mut self, seconds: f64) -> GaitSummary {
+        let started = std::time::Instant::now();
+        self.advance(seconds - self.state.time);
+        GaitSummary::of(self, started.elapsed().as_secs_f64())
+    }
+
+    fn step(
+        &mut self,
+        hook: Option<&mut dyn FnMut(&mut [f64; NM], &State)>,
+    ) -> Result<(), FallReason> {
+        let h = self.options.step;
+        let plant = &self.plant;
+        let x = self.state.x;
+        let kin = plant
+            .skeleton
+            .kinematics(&dynamics::q_of(&x), &dynamics::qd_of(&x));
+        self.check_fall(&kin)?;
+        self.update_contacts(&kin);
+        let ev = self
+            .plant
+            .evaluate_with(kin, &x, &self.state.ground, &self.state.contacts);
+        let qdd =
+            dynamics::accelerations(&self.plant, &ev).ok_or_else(|| FallReason::Diverged {
+                what: "mass matrix not positive definite".into(),
+            })?;
+        let sensors = self.sensors(&ev, &qdd);
+        let c = &self.plant.model.controller;
+        let stim = self
+            .state
+            .reflex
+            .step(&self.plant.model.reflex, c, &self.plant.fmax, &sensors);
+        let mut flat = [0.0; NM];
+        flat[..7].copy_from_slice(&stim[0]);
+        flat[7..].copy_from_slice(&stim[1]);
+        if let Some(hook) = hook {
+            hook(&mut flat, &self.state);
+            for s in flat.iter_mut() {
+                *s = if s.is_finite() {
+                    s.clamp(c.min_stimulation, 1.0)
+                } else {
+                    c.min_stimulation
+                };
+            }
+        }
+        self.state.stimulation = flat;
+        if self.options.record_interval.is_some() && self.state.time >= self.next_record - 0.5 * h {
+            self.trajectory.record(&self.plant, &self.state, &ev);
+            self.next_record += self.options.record_interval.unwrap_or(f64::INFINITY);
+        }
+        let next = dynamics::integrate(
+            &self.plant,
+            self.options.scheme,
+            h,
+            &x,
+            &ev,
+            &self.state.ground,
+            &self.state.contacts,
+            &self.state.stimulation,
+        )
+        .ok_or_else(|| FallReason::Diverged {
+            what: "mass matrix not positive definite".into(),
+        })?;
+        if let Some(i) = next.iter().position(|v| !v.is_finite()) {
+            return Err(FallReason::Diverged {
+                what: format!("state component {i} became {}", next[i]),
+            });
+        }
+        self.state.x = next;
+        self.state.steps += 1;
+        self.state.time = self.state.steps as f64 * h;
+        Ok(())
+    }
+
+    fn check_fall(&self, kin: &Kinematics) -> Result<(), FallReason> {
+        let f = &self.options.fall;
+        let q = dynamics::q_of(&self.state.x);
+        let l = &self.plant.model.limits;
+        if f.joint_ranges {
+            for leg in Leg::BOTH {
+                let [a, k, h] = leg.joints();
+                for (joint, c, range) in [
+                    (Joint::Ankle, a, l.ankle_range),
+                    (Joint::Knee, k, l.knee_range),
+                    (Joint::Hip, h, l.hip_range),
+                ] {
+                    let phi = q[c];
+                    if !(range[0]..=range[1]).contains(&phi) {
+                        return Err(FallReason::JointRange {
+                            leg,
+                            joint,
+                            angle_deg: phi.to_degrees(),
+                        });
+                    }
+                }
+            }
+        }
+        let ground = &self.state.ground;
+        let hip = kin.pos(Point::Hip);
+        let above = |p: Vector2<f64>| p.y - ground.height(p.x);
+        if f.non_foot_contact {
+            for (name, p) in [
+                ("knee_left", Point::KneeL),
+                ("knee_right", Point::KneeR),
+                ("hip", Point::Hip),
+            ] {
+                if above(kin.pos(p)) <= 0.0 {
+                    return Err(FallReason::NonFootContact { point: name.into() });
+                }
+            }
+        }
+        if above(hip) < f.min_hip_height {
+            return Err(FallReason::PelvisLow { height: above(hip) });
+        }
+        Ok(())
+    }
+
+    fn update_contacts(&mut self, kin: &Kinematics) {
+        let g = &self.plant.model.ground;
+        let before = self.leg_contacts();
+        for (k, p) in Point::CONTACTS.iter().enumerate() {
+            let ev = self.state.contacts[k].update(
+                g,
+                &self.state.ground,
+                self.options.friction_trigger,
+                kin.pos(*p),
+                kin.vel(*p),
+            );
+            debug_assert!(matches!(
+                ev,
+                ContactEvent::None | ContactEvent::Touchdown | ContactEvent::Liftoff
+            ));
+        }
+        let after = self.leg_contacts();
+        for leg in Leg::BOTH {
+            let i = leg.index();
+            if before[i] != after[i] {
+                self.events.push(GaitEvent {
+                    time: self.state.time,
+                    leg,
+                    touchdown: after[i],
+                    ankle_x: [kin.pos(Point::AnkleL).x, kin.pos(Point::AnkleR).x],
+                    hip_x: kin.pos(Point::Hip).x,
+                });
+                self.place_step_down(leg, after[i], kin);
+            }
+        }
+    }
+
+    fn place_step_down(&mut self, leg: Leg, touchdown: bool, kin: &Kinematics) {
+        if let Terrain::StepDown {
+            height,
+            at:
+                StepDownAt::TouchdownAfter {
+                    time,
+                    leg: trigger,
+                    margin,
+                },
+        } = self.options.terrain
+        {
+            if touchdown
+                && leg == trigger
+                && self.state.time >= time
+                && self.state.ground.edge_x.is_none()
+            {
+                let heel = if leg == Leg::Left {
+                    Point::HeelL
+                } else {
+                    Point::HeelR
+                };
+                let edge = kin.pos(heel).x + self.plant.model.body.foot_length + margin;
+                self.state.ground = Ground {
+                    edge_x: Some(edge),
+                    drop: height,
+                };
+            }
+        }
+    }
+
+    /// Leg contact flags (heel or ball on the ground), left then right.
+    pub fn leg_contacts(&self) -> [bool; 2] {
+        let c = &self.state.contacts;
+        [
+            c[0].in_contact || c[1].in_contact,
+            c[2].in_contact || c[3].in_contact,
+        ]
+    }
+
+    fn sensors(&self, ev: &Evaluation, qdd: &VecQ) -> Sensors {
+        let x = &self.state.x;
+        let qd = dynamics::qd_of(x);
+        let load = self.plant.load_signal(x, ev, qdd);
+        let contact = self.leg_contacts();
+        let legs = Leg::BOTH.map(|leg| {
+            let i = leg.index();
+            let knee = leg.joints()[1];
+            LegSensors {
+                force: core::array::from_fn(|m| ev.mtu_force[i * 7 + m]),
+                fibre_length: core::array::from_fn(|m| {
+                    dynamics::fibre_length(x, i * 7 + m) / self.plant.model.muscles.mtu[m].l_opt
+                }),
+                knee: (x[knee], qd[knee]),
+                contact: contact[i],
+                load: load[i],
+            }
+        });
+        Sensors {
+            legs,
+            trunk: ev.kin.trunk_pitch(),
+        }
+    }
+}
+
+/// Muscle order helper for external users: the name of flat muscle index `k` (e.g. `L_SOL`).
+pub fn muscle_name(k: usize) -> String {
+    let side = if k < 7 { "L" } else { "R" };
+    format!("{side}_{}", Muscle::ALL[k % 7].name())
+}

@@ -1,0 +1,97 @@
+//! Gait summary of a run: fall status and the spatiotemporal numbers the paper reports (speed,
+//! step length, stride time), computed from the walker's own touchdown events.
+//!
+//! Touchdown here is the kinematic leg contact (heel or ball on the ground, spec §2.2), exact to
+//! one integration step. The GRF-threshold gait events of metrics-spec §1 live in `metrics`.
+
+use serde::{Deserialize, Serialize};
+
+use super::{dynamics, FallReason, Status, Walker};
+use crate::body::{Leg, Point};
+
+/// Analysis window: the last 10 s of the run, or the whole run if it is shorter.
+pub const WINDOW_SECONDS: f64 = 10.0;
+
+/// Summary of one run (the `vpp simulate --json` object).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GaitSummary {
+    /// The walker stopped early.
+    pub fell: bool,
+    /// Why, if it did.
+    pub fall_reason: Option<FallReason>,
+    /// Simulated time (s).
+    pub sim_seconds: f64,
+    /// Forward hip travel over the run (m).
+    pub distance_m: f64,
+    /// Mean hip speed between the first and last left touchdown of the window (m/s).
+    pub speed_mps: Option<f64>,
+    /// Mean ankle-to-ankle distance at touchdown in the window (m).
+    pub step_length_m: Option<f64>,
+    /// Mean time between touchdowns of the same leg in the window (s).
+    pub stride_time_s: Option<f64>,
+    /// Touchdowns in the window (both legs).
+    pub touchdowns: usize,
+    /// Start of the analysis window (s).
+    pub window_start_s: f64,
+    /// Wall-clock time of the run (s).
+    pub wall_seconds: f64,
+    /// Simulated seconds per wall-clock second.
+    pub realtime_factor: f64,
+}
+
+impl GaitSummary {
+    /// Summarise a walker after a run that took `wall_seconds`.
+    pub fn of(w: &Walker, wall_seconds: f64) -> Self {
+        let t_end = w.state().time;
+        let window_start = (t_end - WINDOW_SECONDS).max(0.0);
+        let tds: Vec<_> = w
+            .events()
+            .iter()
+            .filter(|e| e.touchdown && e.time >= window_start)
+            .collect();
+        let steps: Vec<f64> = tds
+            .iter()
+            .map(|e| (e.ankle_x[e.leg.index()] - e.ankle_x[e.leg.other().index()]).abs())
+            .collect();
+        let left: Vec<_> = tds.iter().filter(|e| e.leg == Leg::Left).collect();
+        let (speed, stride) = match (left.first(), left.last()) {
+            (Some(a), Some(b)) if left.len() >= 2 => {
+                let dt = b.time - a.time;
+                (
+                    Some((b.hip_x - a.hip_x) / dt),
+                    Some(dt / (left.len() - 1) as f64),
+                )
+            }
+            _ => (None, None),
+        };
+        let x = &w.state().x;
+        let kin = w
+            .plant()
+            .skeleton
+            .kinematics(&dynamics::q_of(x), &dynamics::qd_of(x));
+        let (q0, _) = crate::body::initial_coordinates(&w.model().initial);
+        let kin0 = w.plant().skeleton.kinematics(&q0, &q0);
+        let fall_reason = match w.status() {
+            Status::Running => None,
+            Status::Stopped(r) => Some(r.clone()),
+        };
+        Self {
+            fell: fall_reason.is_some(),
+            fall_reason,
+            sim_seconds: t_end,
+            distance_m: kin.pos(Point::Hip).x - kin0.pos(Point::Hip).x,
+            speed_mps: speed,
+            step_length_m: (!steps.is_empty())
+                .then(|| steps.iter().sum::<f64>() / steps.len() as f64),
+            stride_time_s: stride,
+            touchdowns: tds.len(),
+            window_start_s: window_start,
+            wall_seconds,
+            realtime_factor: if wall_seconds > 0.0 {
+                t_end / wall_seconds
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
+}
