@@ -51,17 +51,20 @@ pub enum Friction {
 
 /// How the stick/slide transitions are triggered.
 ///
-/// The Simulink fires both transitions on *rising edges* of their conditions (spec §2.2): a point
-/// that starts sliding while already slower than `v_limit` keeps sliding until it has once been
-/// faster. `Level` re-tests the plain condition every step instead. UNVERIFIED which one the
-/// authors' solver effectively realises; `Edge` is the documented default.
+/// The spec words both transitions as rising-edge events of their conditions (§2.2): with `Edge`,
+/// a point that starts sliding while already slower than `v_limit` keeps sliding until it has
+/// once been faster. `Level` tests the plain condition at every step. Measured here (20 s, window
+/// 10-20 s, 20 µs): `Level` walks 1.370 m/s, 0.767 m steps, 1.164 s strides, which is the spec's
+/// own prototype gait (§13) and the paper's default gait (1.36 m/s, 0.77 m); `Edge` walks
+/// 1.312 m/s, 0.770 m, 1.207 s. Which one the authors' variable-step solver realises is
+/// UNVERIFIED; `Level` is the default because it reproduces the documented gait.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FrictionTrigger {
-    /// Transitions on rising edges of the conditions (Simulink hit-crossing semantics).
-    #[default]
+    /// Transitions on rising edges of the conditions.
     Edge,
-    /// Transitions whenever the condition holds.
+    /// Transitions whenever the condition holds (default).
+    #[default]
     Level,
 }
 
@@ -314,6 +317,36 @@ mod tests {
             c.update(&g, &Ground::FLAT, trigger, Vector2::new(0.1, -pen), slow);
             assert_eq!(c.mode, expect, "{trigger:?}");
         }
+    }
+
+    /// A point mass resting on the ground settles at the static penetration m·g/k_y, and a
+    /// horizontally pushed one held by stiction settles at Δx = F/k_x.
+    #[test]
+    fn a_statically_loaded_point_settles_at_the_springs_penetration() {
+        let g = g();
+        let (mass, push, h) = (40.0, 100.0, 1e-5);
+        let (mut p, mut v) = (Vector2::new(0.0, 0.0), Vector2::zeros());
+        let mut c = ContactPoint::default();
+        // The stick spring creeps to rest with time constant Δx*/v_x_max ≈ 0.42 s: run 8 s.
+        for _ in 0..800_000 {
+            c.update(&g, &Ground::FLAT, FrictionTrigger::Level, p, v);
+            let f = c.force(&g, &Ground::FLAT, p, v)
+                + Vector2::new(push, -mass * crate::params::GRAVITY);
+            v += h * f / mass;
+            p += h * v;
+        }
+        let expect_y = mass * crate::params::GRAVITY / g.k_y;
+        assert!(
+            (-p.y - expect_y).abs() < 1e-6 * expect_y.max(1.0),
+            "penetration {} vs {expect_y}",
+            -p.y
+        );
+        assert_eq!(c.mode, Friction::Stick);
+        assert!(
+            (p.x - c.anchor - push / g.k_x).abs() < 1e-6,
+            "stick offset {}",
+            p.x - c.anchor
+        );
     }
 
     #[test]

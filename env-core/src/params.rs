@@ -667,7 +667,7 @@ reflex_params! {
     9  g_gas "GainGAS" default 1.1, paper 1.1, bounds [0.0, 5.0]; "GAS positive force feedback, ×F/F_max,GAS."
     10 g_vas "GainVAS" default 1.2, paper 1.15, bounds [0.0, 5.0]; "VAS positive force feedback, ×F/F_max,VAS."
     11 k_knee_overext "GainKneOverExt" default 2.0, paper 2.0, bounds [0.0, 10.0]; "Knee-hyperextension inhibition of VAS (1/rad)."
-    12 knee_offset "KneePh23Offset" default 170.0_f64.to_radians(), paper 170.0_f64.to_radians(), bounds [2.6, 3.14]; "Knee angle above which the inhibition acts (rad)."
+    12 knee_offset "KneePh23Offset" default 170.0_f64.to_radians(), paper 170.0_f64.to_radians(), bounds [2.6, std::f64::consts::PI]; "Knee angle above which the inhibition acts (rad)."
     13 delta_s "K_swing" default 0.25, paper 0.25, bounds [0.0, 1.0]; "Swing initiation ΔS in the trailing leg (HFL +, GLU −)."
     14 s0_hfl "PreStimHFL" default 0.01, paper 0.01, bounds [0.0, 1.0]; "HFL pre-stimulation in swing."
     15 s0_ham "PreStimHAM" default 0.01, paper 0.01, bounds [0.0, 1.0]; "HAM pre-stimulation in swing."

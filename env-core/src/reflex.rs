@@ -228,7 +228,7 @@ impl ReflexState {
         self.update_phases();
         let e_theta = theta - p.theta_ref;
         let mut stim = [[0.0; 7]; 2];
-        for i in 0..2 {
+        for (i, out) in stim.iter_mut().enumerate() {
             let d = self.delayed[i];
             let raw = if d.stance {
                 self.theta_takeoff[i] = e_theta;
@@ -237,7 +237,7 @@ impl ReflexState {
             } else {
                 swing_laws(p, &d, self.theta_takeoff[i])
             };
-            stim[i] = raw.map(|x| x.clamp(s.min_stimulation, 1.0));
+            *out = raw.map(|x| x.clamp(s.min_stimulation, 1.0));
         }
         stim
     }

@@ -20,9 +20,9 @@ pub const NX: usize = 2 * NQ + 2 * NM;
 /// `l·7 + m`.
 pub type StateVec = SVector<f64, NX>;
 
-const QD: usize = NQ;
-const ACT: usize = 2 * NQ;
-const LCE: usize = 2 * NQ + NM;
+pub(crate) const QD: usize = NQ;
+pub(crate) const ACT: usize = 2 * NQ;
+pub(crate) const LCE: usize = 2 * NQ + NM;
 
 /// Read the generalised coordinates.
 pub fn q_of(x: &StateVec) -> VecQ {
@@ -53,11 +53,36 @@ pub fn pack(q: &VecQ, qd: &VecQ, act: &[f64; NM], lce: &[f64; NM]) -> StateVec {
     x
 }
 
+/// Which force elements act; all on by default. Switching some off gives the passive skeleton
+/// for tests of the multibody part alone (energy conservation, free fall).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Subsystems {
+    /// Muscle forces on the skeleton (the muscle states still evolve).
+    pub muscles: bool,
+    /// Ground contact forces.
+    pub contact: bool,
+    /// Joint soft limits.
+    pub joint_limits: bool,
+}
+
+impl Default for Subsystems {
+    fn default() -> Self {
+        Self {
+            muscles: true,
+            contact: true,
+            joint_limits: true,
+        }
+    }
+}
+
 /// Derived constants, computed once per model.
 #[derive(Clone, Debug)]
 pub struct Plant {
     /// The parameter set.
     pub model: Model,
+    /// Active force elements.
+    pub subsystems: Subsystems,
     /// Point chains and inertias.
     pub skeleton: Skeleton,
     /// F_max per muscle of one leg (N).
@@ -68,12 +93,13 @@ pub struct Plant {
 
 impl Plant {
     /// Derive the constants of a model.
-    pub fn new(model: Model) -> Self {
+    pub fn new(model: Model, subsystems: Subsystems) -> Self {
         let skeleton = Skeleton::new(&model.body);
         let fmax = core::array::from_fn(|i| model.muscles.mtu[i].f_max);
         let sheet_k = model.body.sheet_stiffness();
         Self {
             model,
+            subsystems,
             skeleton,
             fmax,
             sheet_k,
@@ -102,6 +128,8 @@ pub struct Evaluation {
     pub lce_rate: [f64; NM],
     /// MTU forces (N).
     pub mtu_force: [f64; NM],
+    /// MTU lengths (m).
+    pub mtu_length: [f64; NM],
     /// Ground forces on heel L, ball L, heel R, ball R (N).
     pub contact_force: [Vector2<f64>; 4],
 }
@@ -162,7 +190,11 @@ impl Plant {
 
         // Contact (spec §2).
         let mut contact_force = [Vector2::zeros(); 4];
-        for (k, point) in Point::CONTACTS.iter().enumerate() {
+        for (k, point) in Point::CONTACTS
+            .iter()
+            .enumerate()
+            .filter(|_| self.subsystems.contact)
+        {
             let f = contacts[k].force(&m.ground, ground, kin.pos(*point), kin.vel(*point));
             contact_force[k] = f;
             force += kin.jac(*point).transpose() * f;
@@ -171,25 +203,26 @@ impl Plant {
         // Muscles (spec §4-§5) and joint soft limits (spec §3).
         let mut lce_rate = [0.0; NM];
         let mut mtu_force = [0.0; NM];
+        let mut mtu_length = [0.0; NM];
         for leg in Leg::BOTH {
             let joints = leg.joints();
             let angles = joints.map(|j| q[j]);
             let geo = leg_geometry(&m.muscles, angles);
             let mut f = [0.0; 7];
-            for i in 0..7 {
+            for (i, (fi, mtu)) in f.iter_mut().zip(&m.muscles.mtu).enumerate() {
                 let k = leg.index() * 7 + i;
-                let (fi, vi) = contraction(
-                    &m.muscles,
-                    &m.muscles.mtu[i],
-                    x[ACT + k],
-                    x[LCE + k],
-                    geo.length[i],
-                );
-                f[i] = fi;
-                mtu_force[k] = fi;
-                lce_rate[k] = vi;
+                let (force, rate) =
+                    contraction(&m.muscles, mtu, x[ACT + k], x[LCE + k], geo.length[i]);
+                *fi = force;
+                mtu_force[k] = force;
+                mtu_length[k] = geo.length[i];
+                lce_rate[k] = rate;
             }
-            let torque = joint_torques(&geo, &f);
+            let torque = if self.subsystems.muscles {
+                joint_torques(&geo, &f)
+            } else {
+                [0.0; 3]
+            };
             let l = &m.limits;
             let bounds = [
                 (Some(l.ankle_low), Some(l.ankle_up)),
@@ -197,7 +230,11 @@ impl Plant {
                 (None, Some(l.hip_up)),
             ];
             for (j, (&jq, (low, up))) in joints.iter().zip(bounds).enumerate() {
-                let (tl, d, s) = limit_torque(q[jq], qd[jq], low, up, l);
+                let (tl, d, s) = if self.subsystems.joint_limits {
+                    limit_torque(q[jq], qd[jq], low, up, l)
+                } else {
+                    (0.0, 0.0, 0.0)
+                };
                 force[jq] += torque[j] + tl;
                 damping[jq] += d;
                 stiffness[jq] += s;
@@ -224,6 +261,7 @@ impl Plant {
             stiffness,
             lce_rate,
             mtu_force,
+            mtu_length,
             contact_force,
         }
     }
@@ -245,21 +283,47 @@ impl Plant {
     }
 }
 
-/// Solve `a·x = rhs` by Cholesky with the `locked` coordinates held at zero (their rows and
-/// columns replaced by the identity). `None` if `a` is not positive definite.
-fn solve_locked(mut a: MatQ, mut rhs: VecQ, locked: &[usize]) -> Option<VecQ> {
-    for &c in locked {
-        a.row_mut(c).fill(0.0);
-        a.column_mut(c).fill(0.0);
-        a[(c, c)] = 1.0;
-        rhs[c] = 0.0;
+/// Cholesky factor of a generalised matrix with some coordinates held at zero (their rows and
+/// columns replaced by the identity, their right-hand sides zeroed).
+pub(crate) struct LockedSolver {
+    chol: nalgebra::Cholesky<f64, nalgebra::Const<NQ>>,
+    locked: &'static [usize],
+}
+
+impl LockedSolver {
+    /// Factor `a`; `None` if it is not positive definite.
+    pub(crate) fn new(mut a: MatQ, locked: &'static [usize]) -> Option<Self> {
+        for &c in locked {
+            a.row_mut(c).fill(0.0);
+            a.column_mut(c).fill(0.0);
+            a[(c, c)] = 1.0;
+        }
+        a.cholesky().map(|chol| Self { chol, locked })
     }
-    a.cholesky().map(|ch| ch.solve(&rhs))
+
+    /// Solve for one right-hand side.
+    pub(crate) fn solve(&self, mut rhs: VecQ) -> VecQ {
+        for &c in self.locked {
+            rhs[c] = 0.0;
+        }
+        self.chol.solve(&rhs)
+    }
+
+    /// Solve for several right-hand sides (columns).
+    pub(crate) fn solve_columns<const C: usize>(
+        &self,
+        mut rhs: nalgebra::SMatrix<f64, NQ, C>,
+    ) -> nalgebra::SMatrix<f64, NQ, C> {
+        for &c in self.locked {
+            rhs.row_mut(c).fill(0.0);
+        }
+        self.chol.solve(&rhs)
+    }
 }
 
 /// Generalised accelerations `M⁻¹·Q` of an evaluation (locked coordinates give zero).
 pub fn accelerations(plant: &Plant, ev: &Evaluation) -> Option<VecQ> {
-    solve_locked(ev.mass, ev.force, locked_coordinates(plant))
+    LockedSolver::new(ev.mass, locked_coordinates(plant)).map(|s| s.solve(ev.force))
 }
 
 /// Coordinates held fixed by the model (the sheets of rigid thighs).
@@ -272,13 +336,18 @@ pub fn locked_coordinates(plant: &Plant) -> &'static [usize] {
 }
 
 /// Activation dynamics `dA/dt = (S − A)/τ` (spec §5.3).
-fn activation_rate(plant: &Plant, x: &StateVec, stim: &[f64; NM]) -> [f64; NM] {
+pub(crate) fn activation_rate(plant: &Plant, x: &StateVec, stim: &[f64; NM]) -> [f64; NM] {
     let tau = plant.model.muscles.tau;
     core::array::from_fn(|k| (stim[k] - x[ACT + k]) / tau)
 }
 
 /// Time derivative of the continuous state.
-fn derivative(plant: &Plant, x: &StateVec, ev: &Evaluation, stim: &[f64; NM]) -> Option<StateVec> {
+pub(crate) fn derivative(
+    plant: &Plant,
+    x: &StateVec,
+    ev: &Evaluation,
+    stim: &[f64; NM],
+) -> Option<StateVec> {
     let qdd = accelerations(plant, ev)?;
     let act = activation_rate(plant, x, stim);
     let mut dx = StateVec::zeros();
@@ -290,72 +359,4 @@ fn derivative(plant: &Plant, x: &StateVec, ev: &Evaluation, stim: &[f64; NM]) ->
         dx[LCE + k] = ev.lce_rate[k];
     }
     Some(dx)
-}
-
-/// A fixed-step integration scheme.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Scheme {
-    /// Semi-implicit (symplectic) Euler: velocities first, with the joint-limit and sheet
-    /// damping and stiffness taken implicitly (folded into the mass matrix, as MuJoCo does for
-    /// damping); ground contact and muscles explicit. Spec §7.3: within 0.1 % of the converged
-    /// reference at 20 µs.
-    #[default]
-    SemiImplicitEuler,
-    /// Classical fourth-order Runge-Kutta, every force explicit. The reference oracle at ≤ 10 µs.
-    Rk4,
-}
-
-/// Advance the continuous state by one step `h` from the evaluation `ev0` at `x`.
-/// Returns `None` if a mass matrix was not positive definite.
-pub fn integrate(
-    plant: &Plant,
-    scheme: Scheme,
-    h: f64,
-    x: &StateVec,
-    ev0: &Evaluation,
-    ground: &Ground,
-    contacts: &[ContactPoint; 4],
-    stim: &[f64; NM],
-) -> Option<StateVec> {
-    match scheme {
-        Scheme::SemiImplicitEuler => semi_implicit_euler(plant, h, x, ev0, stim),
-        Scheme::Rk4 => {
-            let f = |y: &StateVec| derivative(plant, y, &plant.evaluate(y, ground, contacts), stim);
-            let k1 = derivative(plant, x, ev0, stim)?;
-            let k2 = f(&(x + (0.5 * h) * k1))?;
-            let k3 = f(&(x + (0.5 * h) * k2))?;
-            let k4 = f(&(x + h * k3))?;
-            Some(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
-        }
-    }
-}
-
-fn semi_implicit_euler(
-    plant: &Plant,
-    h: f64,
-    x: &StateVec,
-    ev: &Evaluation,
-    stim: &[f64; NM],
-) -> Option<StateVec> {
-    let qd = qd_of(x);
-    let mut a = ev.mass;
-    let mut rhs = h * ev.force;
-    for c in 0..NQ {
-        a[(c, c)] += h * ev.damping[c] + h * h * ev.stiffness[c];
-        rhs[c] -= h * h * ev.stiffness[c] * qd[c];
-    }
-    let dv = solve_locked(a, rhs, locked_coordinates(plant))?;
-    let qd_new = qd + dv;
-    let act = activation_rate(plant, x, stim);
-    let mut y = *x;
-    for c in 0..NQ {
-        y[QD + c] = qd_new[c];
-        y[c] += h * qd_new[c];
-    }
-    for k in 0..NM {
-        y[ACT + k] += h * act[k];
-        y[LCE + k] += h * ev.lce_rate[k];
-    }
-    Some(y)
 }

@@ -6,6 +6,7 @@
 //! between steps, never inside the stages of a Runge-Kutta step.
 
 pub mod dynamics;
+pub mod integrator;
 pub mod summary;
 pub mod trajectory;
 
@@ -13,12 +14,14 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use crate::body::{initial_coordinates, Kinematics, Leg, Point, VecQ};
-use crate::contact::{ContactEvent, ContactPoint, FrictionTrigger, Ground};
+use crate::contact::{ContactPoint, FrictionTrigger, Ground};
 use crate::error::ModelError;
 use crate::muscle::leg_geometry;
 use crate::params::{Model, Muscle};
 use crate::reflex::{LegSensors, ReflexState, Sensors};
-use dynamics::{Evaluation, Plant, Scheme, StateVec, NM};
+pub use dynamics::Subsystems;
+use dynamics::{Evaluation, Plant, StateVec, NM};
+pub use integrator::Scheme;
 pub use summary::GaitSummary;
 pub use trajectory::Trajectory;
 
@@ -97,6 +100,8 @@ pub struct SimOptions {
     pub friction_trigger: FrictionTrigger,
     /// When a run counts as a fall.
     pub fall: FallCriteria,
+    /// Which force elements act (all by default).
+    pub subsystems: Subsystems,
 }
 
 impl Default for SimOptions {
@@ -106,8 +111,9 @@ impl Default for SimOptions {
             step: 20e-6,
             record_interval: Some(1e-3),
             terrain: Terrain::Flat,
-            friction_trigger: FrictionTrigger::Edge,
+            friction_trigger: FrictionTrigger::Level,
             fall: FallCriteria::default(),
+            subsystems: Subsystems::default(),
         }
     }
 }
@@ -258,7 +264,9 @@ pub struct State {
 
 /// Hook to change the stimulations the reflexes computed, before they are applied (used by the
 /// RL action modes). Arguments: the reflex stimulations (modifiable) and the state.
-pub type StimulationHook<'a> = &'a mut dyn FnMut(&mut [f64; NM], &State);
+pub type StimulationHook<'a> = &'a mut StimulationFn<'a>;
+/// The function type behind [`StimulationHook`].
+pub type StimulationFn<'a> = dyn FnMut(&mut [f64; NM], &State) + 'a;
 
 /// The Geyer & Herr walker.
 #[derive(Clone, Debug)]
@@ -269,6 +277,7 @@ pub struct Walker {
     status: Status,
     trajectory: Trajectory,
     events: Vec<GaitEvent>,
+    leg_contact_prev: [bool; 2],
     next_record: f64,
 }
 
@@ -277,7 +286,7 @@ impl Walker {
     pub fn new(model: Model, options: SimOptions) -> Result<Self, ModelError> {
         model.validate()?;
         options.validate()?;
-        let plant = Plant::new(model);
+        let plant = Plant::new(model, options.subsystems);
         let m = &plant.model;
         let (q, qd) = initial_coordinates(&m.initial);
         let mut act = [0.0; NM];
@@ -316,6 +325,7 @@ impl Walker {
             status: Status::Running,
             trajectory: Trajectory::default(),
             events: Vec::new(),
+            leg_contact_prev: [false; 2],
             next_record: 0.0,
         })
     }
@@ -381,10 +391,7 @@ impl Walker {
         GaitSummary::of(self, started.elapsed().as_secs_f64())
     }
 
-    fn step(
-        &mut self,
-        hook: Option<&mut dyn FnMut(&mut [f64; NM], &State)>,
-    ) -> Result<(), FallReason> {
+    fn step(&mut self, hook: Option<&mut StimulationFn<'_>>) -> Result<(), FallReason> {
         let h = self.options.step;
         let plant = &self.plant;
         let x = self.state.x;
@@ -424,19 +431,16 @@ impl Walker {
             self.trajectory.record(&self.plant, &self.state, &ev);
             self.next_record += self.options.record_interval.unwrap_or(f64::INFINITY);
         }
-        let next = dynamics::integrate(
-            &self.plant,
-            self.options.scheme,
-            h,
-            &x,
-            &ev,
-            &self.state.ground,
-            &self.state.contacts,
-            &self.state.stimulation,
-        )
-        .ok_or_else(|| FallReason::Diverged {
-            what: "mass matrix not positive definite".into(),
-        })?;
+        let mut inputs = integrator::StepInputs {
+            ground: &self.state.ground,
+            contacts: &mut self.state.contacts,
+            stimulation: &self.state.stimulation,
+            trigger: self.options.friction_trigger,
+        };
+        let next = integrator::integrate(&self.plant, self.options.scheme, h, &x, &ev, &mut inputs)
+            .ok_or_else(|| FallReason::Diverged {
+                what: "mass matrix not positive definite".into(),
+            })?;
         if let Some(i) = next.iter().position(|v| !v.is_finite()) {
             return Err(FallReason::Diverged {
                 what: format!("state component {i} became {}", next[i]),
@@ -491,36 +495,34 @@ impl Walker {
         Ok(())
     }
 
+    /// Discrete contact update at the start of a step, and the leg touchdown/lift-off events
+    /// (including those the multirate scheme found at its substeps during the last step).
     fn update_contacts(&mut self, kin: &Kinematics) {
         let g = &self.plant.model.ground;
-        let before = self.leg_contacts();
         for (k, p) in Point::CONTACTS.iter().enumerate() {
-            let ev = self.state.contacts[k].update(
+            self.state.contacts[k].update(
                 g,
                 &self.state.ground,
                 self.options.friction_trigger,
                 kin.pos(*p),
                 kin.vel(*p),
             );
-            debug_assert!(matches!(
-                ev,
-                ContactEvent::None | ContactEvent::Touchdown | ContactEvent::Liftoff
-            ));
         }
-        let after = self.leg_contacts();
+        let now = self.leg_contacts();
         for leg in Leg::BOTH {
             let i = leg.index();
-            if before[i] != after[i] {
+            if now[i] != self.leg_contact_prev[i] {
                 self.events.push(GaitEvent {
                     time: self.state.time,
                     leg,
-                    touchdown: after[i],
+                    touchdown: now[i],
                     ankle_x: [kin.pos(Point::AnkleL).x, kin.pos(Point::AnkleR).x],
                     hip_x: kin.pos(Point::Hip).x,
                 });
-                self.place_step_down(leg, after[i], kin);
+                self.place_step_down(leg, now[i], kin);
             }
         }
+        self.leg_contact_prev = now;
     }
 
     fn place_step_down(&mut self, leg: Leg, touchdown: bool, kin: &Kinematics) {
