@@ -11,6 +11,7 @@
 pub mod body;
 pub mod contact;
 pub mod error;
+pub mod metrics;
 pub mod muscle;
 pub mod params;
 pub mod reflex;

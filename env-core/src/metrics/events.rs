@@ -1,0 +1,291 @@
+//! Gait events: (time, vertical GRF of each foot, body weight) → contacts, touchdowns,
+//! lift-offs, heel strikes, single- and double-support windows and strides.
+//! Metrics-spec §2.1 steps 2–3 (contact threshold, single-support window of S1).
+//!
+//! Conventions (metrics-spec §2.1): a foot is in contact while F_z > threshold · body weight;
+//! its touchdown is the first sample above the threshold and its lift-off the last. Windows are
+//! half-open sample ranges `start..end` between event samples, so consecutive phases tile the
+//! record: double support `[TD, TO_other)`, single support `[TO_other, TD_other)`.
+
+use serde::{Deserialize, Serialize};
+
+use super::{checks, MetricsError};
+
+/// Default contact threshold: 5 % of body weight (metrics-spec §2.1 step 2, the S1 tool's value).
+pub const DEFAULT_CONTACT_THRESHOLD: f64 = 0.05;
+
+/// A foot of the planar walker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Foot {
+    /// The left foot.
+    Left,
+    /// The right foot.
+    Right,
+}
+
+impl Foot {
+    /// The contralateral foot.
+    pub fn other(self) -> Foot {
+        match self {
+            Foot::Left => Foot::Right,
+            Foot::Right => Foot::Left,
+        }
+    }
+}
+
+/// How contacts are detected (metrics-spec §2.1 step 2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EventOptions {
+    /// Body weight m·g [N]; must be > 0.
+    pub body_weight: f64,
+    /// Contact threshold as a fraction of body weight [-]. Default
+    /// [`DEFAULT_CONTACT_THRESHOLD`] = 0.05, the value of the group's tool for force-plate data.
+    /// **UNVERIFIED**: the threshold the paper used on simulation output (metrics-spec §2.1,
+    /// §9 item 1). A higher value ignores light heel sliding at touchdown; a lower one reacts to
+    /// smaller loads.
+    pub threshold_fraction: f64,
+}
+
+impl EventOptions {
+    /// Options for a body weight [N] with the default threshold fraction.
+    pub fn new(body_weight: f64) -> Self {
+        Self {
+            body_weight,
+            threshold_fraction: DEFAULT_CONTACT_THRESHOLD,
+        }
+    }
+
+    /// The contact threshold in newtons: `threshold_fraction · body_weight`.
+    pub fn threshold(&self) -> f64 {
+        self.threshold_fraction * self.body_weight
+    }
+}
+
+/// One gait event at a sample (metrics-spec §2.1 step 2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GaitEvent {
+    /// The foot the event belongs to.
+    pub foot: Foot,
+    /// Sample index.
+    pub index: usize,
+    /// Time of that sample [s].
+    pub time: f64,
+}
+
+/// A maximal run of samples in which one foot is in contact (metrics-spec §2.1 step 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Contact {
+    /// The foot in contact.
+    pub foot: Foot,
+    /// First sample above the threshold.
+    pub first: usize,
+    /// Last sample above the threshold (inclusive).
+    pub last: usize,
+    /// `false` when the contact was already on at the first sample, so `first` is not a
+    /// touchdown.
+    pub touchdown_observed: bool,
+    /// `false` when the contact is still on at the last sample, so `last` is not a lift-off.
+    pub liftoff_observed: bool,
+}
+
+/// A half-open sample window `start..end` of single or double support
+/// (metrics-spec §2.1 step 3).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SupportWindow {
+    /// Single support: the stance foot. Double support: the leading foot, i.e. the one that has
+    /// just touched down.
+    pub foot: Foot,
+    /// First sample of the window.
+    pub start: usize,
+    /// One past the last sample: the sample of the event that ends the window.
+    pub end: usize,
+    /// Time of `start` [s].
+    pub start_time: f64,
+    /// Time of `end` [s].
+    pub end_time: f64,
+}
+
+impl SupportWindow {
+    fn new(foot: Foot, start: usize, end: usize, time: &[f64]) -> Self {
+        Self {
+            foot,
+            start,
+            end,
+            start_time: time[start],
+            end_time: time[end],
+        }
+    }
+
+    /// Duration `end_time − start_time` [s].
+    pub fn duration(&self) -> f64 {
+        self.end_time - self.start_time
+    }
+}
+
+/// A stride: from a heel strike to the next heel strike of the same foot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Stride {
+    /// The heel strike that starts the stride.
+    pub start: GaitEvent,
+    /// The next heel strike of the same foot, which ends it.
+    pub end: GaitEvent,
+}
+
+impl Stride {
+    /// Stride time [s].
+    pub fn duration(&self) -> f64 {
+        self.end.time - self.start.time
+    }
+}
+
+/// All gait events of a record, each list in time order (metrics-spec §2.1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GaitEvents {
+    /// Contacts of both feet, ordered by their first sample.
+    pub contacts: Vec<Contact>,
+    /// Observed touchdowns of both feet.
+    pub touchdowns: Vec<GaitEvent>,
+    /// Observed lift-offs of both feet.
+    pub liftoffs: Vec<GaitEvent>,
+    /// Single-support windows `[TO_prev, TD_next)` of the contralateral foot, as in the S1 tool
+    /// (metrics-spec §2.1 step 3). With a flight phase instead of double support the window
+    /// is clipped to the stance foot's own contact.
+    pub single_support: Vec<SupportWindow>,
+    /// Double-support windows `[TD, TO_other)`, labelled with the leading foot.
+    pub double_support: Vec<SupportWindow>,
+    /// Strides between consecutive heel strikes of the same foot.
+    pub strides: Vec<Stride>,
+}
+
+impl GaitEvents {
+    /// Heel strikes: the observed touchdowns. With whole-foot vertical forces a touchdown is the
+    /// heel strike whenever the heel lands first, which is the Geyer–Herr model's pattern
+    /// (model-spec, check values: "the heel lands first"); metrics-spec §4.1 evaluates the MoS
+    /// at these instants.
+    pub fn heel_strikes(&self) -> &[GaitEvent] {
+        &self.touchdowns
+    }
+}
+
+/// Detects the gait events of a record from the vertical GRF of each foot
+/// (metrics-spec §2.1 steps 2–3).
+///
+/// `time` [s] must strictly increase; `fz_left`, `fz_right` [N] are the vertical ground reaction
+/// forces of the feet (`y` of model-spec), sampled with `time`.
+///
+/// ```
+/// use env_core::metrics::{detect_gait_events, EventOptions, Foot};
+/// let time: Vec<f64> = (0..8).map(|k| 0.1 * k as f64).collect();
+/// let left = [800.0, 800.0, 800.0, 400.0, 0.0, 0.0, 0.0, 500.0];
+/// let right = [0.0, 0.0, 300.0, 700.0, 800.0, 800.0, 100.0, 0.0];
+/// let events = detect_gait_events(&time, &left, &right, &EventOptions::new(800.0))?;
+/// let ss = events.single_support[0];
+/// assert_eq!((ss.foot, ss.start, ss.end), (Foot::Right, 3, 7));
+/// # Ok::<(), env_core::metrics::MetricsError>(())
+/// ```
+pub fn detect_gait_events(
+    time: &[f64],
+    fz_left: &[f64],
+    fz_right: &[f64],
+    options: &EventOptions,
+) -> Result<GaitEvents, MetricsError> {
+    checks::time_series(1, time, &[("fz_left", fz_left), ("fz_right", fz_right)])?;
+    checks::positive("body_weight", options.body_weight)?;
+    checks::positive("threshold_fraction", options.threshold_fraction)?;
+    let threshold = options.threshold();
+    let left = contacts_of(Foot::Left, fz_left, threshold);
+    let right = contacts_of(Foot::Right, fz_right, threshold);
+    let side = |foot: Foot| if foot == Foot::Left { &left } else { &right };
+
+    let mut contacts: Vec<Contact> = left.iter().chain(&right).copied().collect();
+    contacts.sort_by_key(|c| (c.first, c.foot == Foot::Right));
+
+    let event = |foot, index: usize| GaitEvent {
+        foot,
+        index,
+        time: time[index],
+    };
+    let touchdowns: Vec<GaitEvent> = contacts
+        .iter()
+        .filter(|c| c.touchdown_observed)
+        .map(|c| event(c.foot, c.first))
+        .collect();
+    let mut liftoffs: Vec<GaitEvent> = contacts
+        .iter()
+        .filter(|c| c.liftoff_observed)
+        .map(|c| event(c.foot, c.last))
+        .collect();
+    liftoffs.sort_by_key(|e| (e.index, e.foot == Foot::Right));
+
+    let mut single_support = Vec::new();
+    let mut double_support = Vec::new();
+    for c in &contacts {
+        let others = side(c.foot.other());
+        // Contralateral contacts that began no later than `c` (the last is `prev`) and after it.
+        let split = others.partition_point(|o| o.first <= c.first);
+        let prev = split.checked_sub(1).map(|k| others[k]);
+        let next = others.get(split);
+        if let (Some(p), Some(q)) = (prev, next) {
+            let start = p.last.max(c.first);
+            let end = q.first.min(c.last + 1);
+            if start < end {
+                single_support.push(SupportWindow::new(c.foot, start, end, time));
+            }
+        }
+        if let Some(p) = prev.filter(|p| p.first < c.first && c.first < p.last) {
+            if p.liftoff_observed {
+                double_support.push(SupportWindow::new(c.foot, c.first, p.last, time));
+            }
+        }
+    }
+
+    let mut strides: Vec<Stride> = [Foot::Left, Foot::Right]
+        .into_iter()
+        .flat_map(|foot| {
+            let strikes: Vec<GaitEvent> = touchdowns
+                .iter()
+                .filter(|e| e.foot == foot)
+                .copied()
+                .collect();
+            let pairs = strikes.windows(2).map(|w| Stride {
+                start: w[0],
+                end: w[1],
+            });
+            pairs.collect::<Vec<_>>()
+        })
+        .collect();
+    strides.sort_by_key(|s| s.start.index);
+
+    Ok(GaitEvents {
+        contacts,
+        touchdowns,
+        liftoffs,
+        single_support,
+        double_support,
+        strides,
+    })
+}
+
+/// The contacts of one foot: maximal runs of samples with `fz > threshold`.
+fn contacts_of(foot: Foot, fz: &[f64], threshold: f64) -> Vec<Contact> {
+    let n = fz.len();
+    let mut contacts = Vec::new();
+    let mut k = 0;
+    while k < n {
+        if fz[k] > threshold {
+            let first = k;
+            while k + 1 < n && fz[k + 1] > threshold {
+                k += 1;
+            }
+            contacts.push(Contact {
+                foot,
+                first,
+                last: k,
+                touchdown_observed: first > 0,
+                liftoff_observed: k + 1 < n,
+            });
+        }
+        k += 1;
+    }
+    contacts
+}
