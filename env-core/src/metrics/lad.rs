@@ -149,3 +149,67 @@ fn steepest_edge(lines: &[Line], p: [f64; 2]) -> Option<[f64; 2]> {
 fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[0] + a[1] * b[1]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn line(angle: f64, offset: f64) -> Line {
+        Line {
+            normal: [angle.cos(), angle.sin()],
+            offset,
+        }
+    }
+
+    /// The smallest S₁ over all pairwise intersections: the global minimum, since a convex
+    /// piecewise-linear function of two variables attains its minimum on a vertex.
+    fn brute_force_minimum(lines: &[Line]) -> f64 {
+        let mut best = f64::INFINITY;
+        for (i, a) in lines.iter().enumerate() {
+            for b in &lines[i + 1..] {
+                let det = a.normal[0] * b.normal[1] - a.normal[1] * b.normal[0];
+                if det.abs() > 1e-9 {
+                    let p = [
+                        (a.offset * b.normal[1] - b.offset * a.normal[1]) / det,
+                        (a.normal[0] * b.offset - b.normal[0] * a.offset) / det,
+                    ];
+                    best = best.min(objective(lines, p));
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn three_lines_through_one_point_are_minimised_at_that_point() {
+        let p = [0.3, -1.2];
+        let lines: Vec<Line> = [0.1, 1.0, 2.5]
+            .iter()
+            .map(|&a| line(a, a.cos() * p[0] + a.sin() * p[1]))
+            .collect();
+        let m = minimize_sum_abs(&lines, [5.0, 5.0]).unwrap();
+        assert!((m.point[0] - p[0]).abs() < 1e-12 && (m.point[1] - p[1]).abs() < 1e-12);
+        assert!(m.objective < 1e-12);
+    }
+
+    #[test]
+    fn no_lines_is_an_error_not_a_panic() {
+        assert!(minimize_sum_abs(&[], [0.0, 0.0]).is_err());
+    }
+
+    proptest! {
+        #[test]
+        fn vertex_walk_finds_the_global_minimum(
+            spec in prop::collection::vec((0.0..std::f64::consts::PI, -1.0..1.0f64), 2..12),
+            start in (-3.0..3.0f64, -3.0..3.0f64),
+        ) {
+            let lines: Vec<Line> = spec.iter().map(|&(a, c)| line(a, c)).collect();
+            let best = brute_force_minimum(&lines);
+            prop_assume!(best.is_finite());
+            let m = minimize_sum_abs(&lines, [start.0, start.1]).unwrap();
+            prop_assert!((m.objective - objective(&lines, m.point)).abs() < 1e-12);
+            prop_assert!(m.objective <= best + 1e-9 * (1.0 + best), "{} > {}", m.objective, best);
+        }
+    }
+}

@@ -1,1 +1,298 @@
+//! Margin of stability (Hof et al. 2005) and the steadiness criterion: CoM position and
+//! velocity, foot points and heel strikes → extrapolated CoM and anterior-posterior margin at
+//! each heel strike → whether the margin has settled. Metrics-spec §4.
 
+use serde::{Deserialize, Serialize};
+
+use super::events::{Foot, GaitEvent};
+use super::{checks, MetricsError};
+
+/// Which point of the newly landed foot bounds the base of support at heel strike
+/// (metrics-spec §4.1).
+///
+/// **UNVERIFIED**: the paper's choice. The default is the heel, the contact point of the landing
+/// foot in a heel/ball model; at that instant the landing foot's CoP is also at its heel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum BosPoint {
+    /// The heel contact point (default).
+    #[default]
+    Heel,
+    /// The toe (ball) contact point.
+    Toe,
+}
+
+/// Options of the margin of stability (metrics-spec §4.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MosOptions {
+    /// Pendulum length l [m] of ω₀ = √(g/l). Default 1.0 m, the Geyer–Herr leg (thigh 0.5 m +
+    /// shank 0.5 m, hip to ground with the leg extended). **UNVERIFIED**: the paper's l; Hof's
+    /// practical alternative is 1.2 × trochanteric height.
+    pub leg_length: f64,
+    /// Gravitational acceleration g [m/s²]. Default 9.81 (**UNVERIFIED**: the paper's value).
+    pub gravity: f64,
+    /// The foot point bounding the base of support; default [`BosPoint::Heel`] (**UNVERIFIED**).
+    pub bos_point: BosPoint,
+}
+
+impl Default for MosOptions {
+    fn default() -> Self {
+        Self {
+            leg_length: 1.0,
+            gravity: 9.81,
+            bos_point: BosPoint::Heel,
+        }
+    }
+}
+
+impl MosOptions {
+    /// ω₀ = √(g/l) [1/s]; 3.13209 for the defaults.
+    pub fn omega0(&self) -> f64 {
+        (self.gravity / self.leg_length).sqrt()
+    }
+}
+
+/// Extrapolated centre of mass XcoM = x + v/ω₀ [m] (Hof et al. 2005; metrics-spec §4.1).
+pub fn extrapolated_com(x: f64, v: f64, omega0: f64) -> f64 {
+    x + v / omega0
+}
+
+/// Anterior-posterior margin of stability b = x_BoS − XcoM [m]; positive when the XcoM is behind
+/// the base-of-support boundary (metrics-spec §4.1).
+///
+/// ```
+/// use env_core::metrics::{margin_of_stability, MosOptions};
+/// // The worked example of metrics-spec §4.1: l = 1 m, x = 0.10 m, v = 1.30 m/s, heel at 0.62 m.
+/// let b = margin_of_stability(0.10, 1.30, 0.62, MosOptions::default().omega0());
+/// assert!((b - 0.10494).abs() < 1e-5);
+/// ```
+pub fn margin_of_stability(x: f64, v: f64, bos_x: f64, omega0: f64) -> f64 {
+    bos_x - extrapolated_com(x, v, omega0)
+}
+
+/// Horizontal positions of one foot's contact points [m], sampled with the CoM.
+#[derive(Debug, Clone, Copy)]
+pub struct FootPoints<'a> {
+    /// Heel contact point.
+    pub heel_x: &'a [f64],
+    /// Toe (ball) contact point.
+    pub toe_x: &'a [f64],
+}
+
+impl<'a> FootPoints<'a> {
+    fn point(&self, which: BosPoint) -> &'a [f64] {
+        match which {
+            BosPoint::Heel => self.heel_x,
+            BosPoint::Toe => self.toe_x,
+        }
+    }
+}
+
+/// Signals for the margin of stability at heel strikes (metrics-spec §4.1).
+#[derive(Debug, Clone, Copy)]
+pub struct MosSignals<'a> {
+    /// Horizontal CoM position [m].
+    pub com_x: &'a [f64],
+    /// Horizontal CoM velocity [m/s].
+    pub com_vx: &'a [f64],
+    /// Left foot's points.
+    pub left: FootPoints<'a>,
+    /// Right foot's points.
+    pub right: FootPoints<'a>,
+}
+
+/// The margin of stability at one heel strike.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MosSample {
+    /// The heel strike (its foot is the newly landed one).
+    pub heel_strike: GaitEvent,
+    /// Extrapolated CoM [m].
+    pub xcom: f64,
+    /// Margin of stability b [m].
+    pub mos: f64,
+}
+
+/// The anterior-posterior margin of stability at each heel strike, bounded by the chosen point of
+/// the newly landed foot (metrics-spec §4.1).
+pub fn mos_at_heel_strikes(
+    signals: &MosSignals<'_>,
+    heel_strikes: &[GaitEvent],
+    options: &MosOptions,
+) -> Result<Vec<MosSample>, MetricsError> {
+    let MosSignals {
+        com_x,
+        com_vx,
+        left,
+        right,
+    } = *signals;
+    let n = checks::series(
+        1,
+        &[
+            ("com_x", com_x),
+            ("com_vx", com_vx),
+            ("left.heel_x", left.heel_x),
+            ("left.toe_x", left.toe_x),
+            ("right.heel_x", right.heel_x),
+            ("right.toe_x", right.toe_x),
+        ],
+    )?;
+    checks::positive("leg_length", options.leg_length)?;
+    checks::positive("gravity", options.gravity)?;
+    let omega0 = options.omega0();
+    heel_strikes
+        .iter()
+        .map(|&hs| {
+            let k = checks::range("heel strike", hs.index, hs.index + 1, n)?.start;
+            let foot = if hs.foot == Foot::Left { left } else { right };
+            let bos_x = foot.point(options.bos_point)[k];
+            Ok(MosSample {
+                heel_strike: hs,
+                xcom: extrapolated_com(com_x[k], com_vx[k], omega0),
+                mos: margin_of_stability(com_x[k], com_vx[k], bos_x, omega0),
+            })
+        })
+        .collect()
+}
+
+/// Default number of consecutive heel strikes of the steadiness test: 6 **[paper]**.
+pub const STEADY_HEEL_STRIKES: usize = 6;
+/// Default largest MoS range of a steady gait: 0.75 cm **[paper]**.
+pub const STEADY_MAX_RANGE: f64 = 0.0075;
+
+/// Whether heel strikes of both feet form one sequence (metrics-spec §4.2).
+/// **UNVERIFIED**; default [`Pooling::Pooled`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Pooling {
+    /// Left and right heel strikes in one time-ordered sequence (default).
+    #[default]
+    Pooled,
+    /// Each foot on its own; the gait's range is the larger of the two feet's.
+    PerFoot,
+}
+
+/// Which run of consecutive heel strikes is judged (metrics-spec §4.2).
+/// **UNVERIFIED**; default [`WindowChoice::Last`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum WindowChoice {
+    /// The last `heel_strikes` of the sequence (default).
+    #[default]
+    Last,
+    /// The most uniform run anywhere in the sequence.
+    AnyConsecutive,
+}
+
+/// Options of the steadiness test (metrics-spec §4.2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SteadinessOptions {
+    /// Consecutive heel strikes judged together; default [`STEADY_HEEL_STRIKES`] = 6.
+    /// **UNVERIFIED** (attributed to Song & Geyer 2015 and the paper).
+    pub heel_strikes: usize,
+    /// Largest max − min of the MoS over them for a steady gait [m]; default
+    /// [`STEADY_MAX_RANGE`] = 0.0075. **UNVERIFIED**, as `heel_strikes`.
+    pub max_range: f64,
+    /// Pooled or per-foot sequences (**UNVERIFIED**).
+    pub pooling: Pooling,
+    /// Last run or any run (**UNVERIFIED**).
+    pub window: WindowChoice,
+}
+
+impl Default for SteadinessOptions {
+    fn default() -> Self {
+        Self {
+            heel_strikes: STEADY_HEEL_STRIKES,
+            max_range: STEADY_MAX_RANGE,
+            pooling: Pooling::Pooled,
+            window: WindowChoice::Last,
+        }
+    }
+}
+
+/// The outcome of the steadiness test (metrics-spec §4.2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Steadiness {
+    /// `range < max_range`.
+    pub steady: bool,
+    /// The judged MoS range max − min [m] (stage 2 of the staged cost adds it, metrics-spec
+    /// §5.2).
+    pub range: f64,
+}
+
+/// Judges whether the margin of stability has settled: max − min of the MoS over
+/// `heel_strikes` consecutive heel strikes below `max_range` (metrics-spec §4.2).
+///
+/// ```
+/// use env_core::metrics::steadiness_of_values;
+/// // The example of metrics-spec §4.2: range 0.0038 m passes.
+/// let mos = [0.0621, 0.0648, 0.0633, 0.0659, 0.0640, 0.0655];
+/// let s = steadiness_of_values(&mos, &Default::default())?;
+/// assert!(s.steady && (s.range - 0.0038).abs() < 1e-12);
+/// # Ok::<(), env_core::metrics::MetricsError>(())
+/// ```
+pub fn steadiness_of_values(
+    mos: &[f64],
+    options: &SteadinessOptions,
+) -> Result<Steadiness, MetricsError> {
+    checks::positive("max_range", options.max_range)?;
+    let range = judged_range(mos, options)?;
+    Ok(Steadiness {
+        steady: range < options.max_range,
+        range,
+    })
+}
+
+/// [`steadiness_of_values`] for heel-strike samples in time order, pooled or per foot as
+/// `options.pooling` says (metrics-spec §4.2).
+pub fn steadiness(
+    samples: &[MosSample],
+    options: &SteadinessOptions,
+) -> Result<Steadiness, MetricsError> {
+    let values_of = |foot: Option<Foot>| -> Vec<f64> {
+        samples
+            .iter()
+            .filter(|s| foot.is_none_or(|f| s.heel_strike.foot == f))
+            .map(|s| s.mos)
+            .collect()
+    };
+    match options.pooling {
+        Pooling::Pooled => steadiness_of_values(&values_of(None), options),
+        Pooling::PerFoot => {
+            let left = steadiness_of_values(&values_of(Some(Foot::Left)), options)?;
+            let right = steadiness_of_values(&values_of(Some(Foot::Right)), options)?;
+            Ok(if left.range >= right.range {
+                left
+            } else {
+                right
+            })
+        }
+    }
+}
+
+/// The MoS range of the judged run: of the last run, or the smallest of all runs.
+fn judged_range(mos: &[f64], options: &SteadinessOptions) -> Result<f64, MetricsError> {
+    let needed = options.heel_strikes;
+    if needed < 2 {
+        return Err(MetricsError::InvalidParameter {
+            name: "heel_strikes",
+            value: needed as f64,
+            reason: "must be at least 2",
+        });
+    }
+    if mos.len() < needed {
+        return Err(MetricsError::TooFewEvents {
+            what: "heel strikes",
+            found: mos.len(),
+            needed,
+        });
+    }
+    checks::series(1, &[("mos", mos)])?;
+    let range = |run: &[f64]| {
+        let max = run.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let min = run.iter().copied().fold(f64::INFINITY, f64::min);
+        max - min
+    };
+    Ok(match options.window {
+        WindowChoice::Last => range(&mos[mos.len() - needed..]),
+        WindowChoice::AnyConsecutive => {
+            mos.windows(needed).map(range).fold(f64::INFINITY, f64::min)
+        }
+    })
+}
