@@ -289,3 +289,166 @@ fn contacts_of(foot: Foot, fz: &[f64], threshold: f64) -> Vec<Contact> {
     }
     contacts
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BW: f64 = 800.0;
+
+    /// Vertical force of one foot: body weight inside the inclusive sample ranges, else zero.
+    fn loads(n: usize, contacts: &[(usize, usize)]) -> Vec<f64> {
+        (0..n)
+            .map(|k| {
+                let on = contacts.iter().any(|&(a, b)| (a..=b).contains(&k));
+                if on {
+                    BW
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    fn time(n: usize) -> Vec<f64> {
+        (0..n).map(|k| 0.01 * k as f64).collect()
+    }
+
+    /// Walking with double support; the left foot is down at the start, the right at the end.
+    fn walk() -> GaitEvents {
+        let n = 300;
+        let left = loads(n, &[(0, 60), (100, 160), (200, 260)]);
+        let right = loads(n, &[(50, 110), (150, 210), (250, 299)]);
+        detect_gait_events(&time(n), &left, &right, &EventOptions::new(BW)).unwrap()
+    }
+
+    fn spans(windows: &[SupportWindow]) -> Vec<(Foot, usize, usize)> {
+        windows.iter().map(|w| (w.foot, w.start, w.end)).collect()
+    }
+
+    #[test]
+    fn touchdowns_and_liftoffs_are_the_first_and_last_loaded_samples() {
+        let e = walk();
+        let at =
+            |events: &[GaitEvent]| events.iter().map(|e| (e.foot, e.index)).collect::<Vec<_>>();
+        use Foot::{Left as L, Right as R};
+        assert_eq!(
+            at(&e.touchdowns),
+            [(R, 50), (L, 100), (R, 150), (L, 200), (R, 250)]
+        );
+        assert_eq!(
+            at(&e.liftoffs),
+            [(L, 60), (R, 110), (L, 160), (R, 210), (L, 260)]
+        );
+        assert_eq!(e.heel_strikes(), e.touchdowns.as_slice());
+        assert!((e.touchdowns[1].time - 1.0).abs() < 1e-12);
+        assert!(!e.contacts[0].touchdown_observed && !e.contacts[5].liftoff_observed);
+    }
+
+    #[test]
+    fn single_support_runs_from_contralateral_liftoff_to_contralateral_touchdown() {
+        use Foot::{Left as L, Right as R};
+        let e = walk();
+        assert_eq!(
+            spans(&e.single_support),
+            [(R, 60, 100), (L, 110, 150), (R, 160, 200), (L, 210, 250)]
+        );
+        assert_eq!(
+            spans(&e.double_support),
+            [
+                (R, 50, 60),
+                (L, 100, 110),
+                (R, 150, 160),
+                (L, 200, 210),
+                (R, 250, 260)
+            ]
+        );
+        assert!((e.single_support[0].duration() - 0.4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn support_phases_tile_the_record_between_first_touchdown_and_last_liftoff() {
+        let e = walk();
+        let mut all = [e.single_support.clone(), e.double_support.clone()].concat();
+        all.sort_by_key(|w| w.start);
+        assert_eq!(all.first().map(|w| w.start), Some(50));
+        assert_eq!(all.last().map(|w| w.end), Some(260));
+        assert!(all.windows(2).all(|w| w[0].end == w[1].start), "{all:?}");
+    }
+
+    #[test]
+    fn strides_join_consecutive_heel_strikes_of_one_foot() {
+        let e = walk();
+        let s: Vec<_> = e
+            .strides
+            .iter()
+            .map(|s| (s.start.foot, s.start.index, s.end.index))
+            .collect();
+        assert_eq!(
+            s,
+            [
+                (Foot::Right, 50, 150),
+                (Foot::Left, 100, 200),
+                (Foot::Right, 150, 250)
+            ]
+        );
+        assert!(e.strides.iter().all(|s| (s.duration() - 1.0).abs() < 1e-12));
+    }
+
+    #[test]
+    fn loads_below_the_threshold_are_not_contacts() {
+        let n = 300;
+        let left = loads(n, &[(0, 60), (100, 160), (200, 260)]);
+        let mut right = loads(n, &[(50, 110), (150, 210), (250, 299)]);
+        right[120..125].fill(30.0); // 3.75 % of body weight, in swing
+        let t = time(n);
+        let default = detect_gait_events(&t, &left, &right, &EventOptions::new(BW)).unwrap();
+        assert_eq!(default, walk());
+        let sensitive = EventOptions {
+            threshold_fraction: 0.01,
+            ..EventOptions::new(BW)
+        };
+        let e = detect_gait_events(&t, &left, &right, &sensitive).unwrap();
+        assert_eq!(e.contacts.len(), 7);
+    }
+
+    #[test]
+    fn with_flight_phases_single_support_is_the_stance_contact_itself() {
+        let n = 240;
+        let left = loads(n, &[(0, 40), (120, 160)]);
+        let right = loads(n, &[(60, 100), (180, 220)]);
+        let e = detect_gait_events(&time(n), &left, &right, &EventOptions::new(BW)).unwrap();
+        assert_eq!(
+            spans(&e.single_support),
+            [(Foot::Right, 60, 101), (Foot::Left, 120, 161)]
+        );
+        assert!(e.double_support.is_empty());
+    }
+
+    #[test]
+    fn bad_inputs_are_errors_quoting_the_values() {
+        let t = time(4);
+        let opts = EventOptions::new(BW);
+        let err = detect_gait_events(&t, &[0.0; 4], &[0.0; 3], &opts).unwrap_err();
+        assert_eq!(
+            err,
+            MetricsError::LengthMismatch {
+                name: "fz_right",
+                len: 3,
+                reference: "time",
+                expected: 4
+            }
+        );
+        let err =
+            detect_gait_events(&[0.0, 0.1, 0.1, 0.2], &[0.0; 4], &[0.0; 4], &opts).unwrap_err();
+        assert!(
+            matches!(err, MetricsError::TimeNotIncreasing { index: 2, .. }),
+            "{err}"
+        );
+        let err =
+            detect_gait_events(&t, &[0.0; 4], &[0.0; 4], &EventOptions::new(-1.0)).unwrap_err();
+        assert!(err.to_string().contains("-1"), "{err}");
+        let err = detect_gait_events(&[], &[], &[], &opts).unwrap_err();
+        assert_eq!(err, MetricsError::Empty { name: "time" });
+    }
+}

@@ -95,3 +95,69 @@ fn mean(what: &'static str, values: &[f64]) -> Result<f64, MetricsError> {
     }
     Ok(values.iter().sum::<f64>() / values.len() as f64)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn strike(foot: Foot, index: usize, time: f64) -> GaitEvent {
+        GaitEvent { foot, index, time }
+    }
+
+    #[test]
+    fn uniform_motion_has_its_own_speed() {
+        let t: Vec<f64> = (0..11).map(|k| 0.1 * k as f64).collect();
+        let x: Vec<f64> = t.iter().map(|t| 0.4 + 1.3 * t).collect();
+        assert!((average_speed(&t, &x).unwrap() - 1.3).abs() < 1e-12);
+        assert!(average_speed(&t[..1], &x[..1]).is_err());
+    }
+
+    #[test]
+    fn step_length_is_positive_when_the_landing_foot_is_ahead() {
+        let (left, right) = ([0.0, 0.8, 0.8], [0.1, 0.0, 1.55]);
+        let hs = [strike(Foot::Left, 1, 0.5), strike(Foot::Right, 2, 1.0)];
+        let steps = step_lengths(&hs, &left, &right).unwrap();
+        assert!(
+            (steps[0] - 0.8).abs() < 1e-12 && (steps[1] - 0.75).abs() < 1e-12,
+            "{steps:?}"
+        );
+    }
+
+    #[test]
+    fn half_second_steps_are_a_cadence_of_120_per_minute() {
+        let hs = [
+            strike(Foot::Left, 0, 0.0),
+            strike(Foot::Right, 1, 0.5),
+            strike(Foot::Left, 2, 1.0),
+            strike(Foot::Left, 3, 2.0), // a missed right heel strike: no step
+            strike(Foot::Right, 4, 2.5),
+        ];
+        assert_eq!(step_times(&hs), [0.5, 0.5, 0.5]);
+        assert!((cadence(&hs).unwrap() - 120.0).abs() < 1e-9);
+        let strides = [
+            Stride {
+                start: hs[0],
+                end: hs[2],
+            },
+            Stride {
+                start: hs[1],
+                end: hs[4],
+            },
+        ];
+        assert!((mean_stride_time(&strides).unwrap() - 1.5).abs() < 1e-12);
+        assert!(cadence(&hs[..1]).is_err());
+    }
+
+    #[test]
+    fn constant_braking_costs_force_over_weight() {
+        let t: Vec<f64> = (0..101).map(|k| 0.01 * k as f64).collect();
+        let n = t.len();
+        let (fx, fz, vx, vz) = (vec![-80.0; n], vec![800.0; n], vec![1.3; n], vec![0.0; n]);
+        let cot = mechanical_cot(&t, &fx, &fz, &vx, &vz, 800.0).unwrap();
+        assert!((cot - 0.1).abs() < 1e-12, "{cot}");
+        let upright = mechanical_cot(&t, &vec![0.0; n], &fz, &vx, &vz, 800.0).unwrap();
+        assert!(upright.abs() < 1e-15);
+        let err = mechanical_cot(&t, &fx, &fz, &vec![0.0; n], &vz, 800.0).unwrap_err();
+        assert_eq!(err, MetricsError::NoProgress { distance: 0.0 });
+    }
+}

@@ -296,3 +296,142 @@ fn judged_range(mos: &[f64], options: &SteadinessOptions) -> Result<f64, Metrics
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn strikes(feet: &[Foot], mos: &[f64]) -> Vec<MosSample> {
+        feet.iter()
+            .zip(mos)
+            .enumerate()
+            .map(|(k, (&foot, &mos))| MosSample {
+                heel_strike: GaitEvent {
+                    foot,
+                    index: k,
+                    time: 0.55 * k as f64,
+                },
+                xcom: 0.0,
+                mos,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn extrapolated_com_matches_the_worked_example() {
+        let omega0 = MosOptions::default().omega0();
+        assert!((omega0 - 3.13209).abs() < 1e-5);
+        let short = MosOptions {
+            leg_length: 0.9,
+            ..Default::default()
+        };
+        assert!((short.omega0() - 3.30151).abs() < 1e-5);
+        assert!((extrapolated_com(0.10, 1.30, omega0) - 0.51506).abs() < 1e-5);
+    }
+
+    #[test]
+    fn margin_is_taken_at_the_landing_foots_chosen_point() {
+        let (com_x, com_vx) = ([0.0, 0.10, 0.3], [1.3; 3]);
+        let (l_heel, l_toe) = ([0.0, 0.62, 0.62], [0.0, 0.80, 0.80]);
+        let (r_heel, r_toe) = ([9.0; 3], [9.0; 3]);
+        let signals = MosSignals {
+            com_x: &com_x,
+            com_vx: &com_vx,
+            left: FootPoints {
+                heel_x: &l_heel,
+                toe_x: &l_toe,
+            },
+            right: FootPoints {
+                heel_x: &r_heel,
+                toe_x: &r_toe,
+            },
+        };
+        let hs = [GaitEvent {
+            foot: Foot::Left,
+            index: 1,
+            time: 0.1,
+        }];
+        let heel = mos_at_heel_strikes(&signals, &hs, &MosOptions::default()).unwrap();
+        assert!((heel[0].mos - 0.10494).abs() < 1e-5 && (heel[0].xcom - 0.51506).abs() < 1e-5);
+        let toe = MosOptions {
+            bos_point: BosPoint::Toe,
+            ..Default::default()
+        };
+        let toe = mos_at_heel_strikes(&signals, &hs, &toe).unwrap();
+        assert!((toe[0].mos - (0.80 - 0.51506)).abs() < 1e-5);
+        let late = [GaitEvent { index: 3, ..hs[0] }];
+        let err = mos_at_heel_strikes(&signals, &late, &MosOptions::default()).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                MetricsError::OutOfRange {
+                    start: 3,
+                    len: 3,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_range_of_0_8_cm_is_not_steady() {
+        let mos = [0.060, 0.064, 0.062, 0.068, 0.061, 0.065];
+        let s = steadiness_of_values(&mos, &Default::default()).unwrap();
+        assert!(!s.steady && (s.range - 0.008).abs() < 1e-12, "{s:?}");
+    }
+
+    #[test]
+    fn an_early_steady_run_passes_only_when_any_run_counts() {
+        let mos = [0.060, 0.061, 0.060, 0.062, 0.061, 0.060, 0.090];
+        let last = steadiness_of_values(&mos, &Default::default()).unwrap();
+        let any = SteadinessOptions {
+            window: WindowChoice::AnyConsecutive,
+            ..Default::default()
+        };
+        let any = steadiness_of_values(&mos, &any).unwrap();
+        assert!(!last.steady && any.steady && (any.range - 0.002).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_left_right_offset_is_unsteady_pooled_but_steady_per_foot() {
+        let feet: Vec<Foot> = (0..12)
+            .map(|k| if k % 2 == 0 { Foot::Left } else { Foot::Right })
+            .collect();
+        let mos: Vec<f64> = (0..12)
+            .map(|k| if k % 2 == 0 { 0.06 } else { 0.07 })
+            .collect();
+        let samples = strikes(&feet, &mos);
+        let pooled = steadiness(&samples, &Default::default()).unwrap();
+        let per_foot = SteadinessOptions {
+            pooling: Pooling::PerFoot,
+            ..Default::default()
+        };
+        let per_foot = steadiness(&samples, &per_foot).unwrap();
+        assert!(!pooled.steady && per_foot.steady && per_foot.range < 1e-12);
+    }
+
+    #[test]
+    fn fewer_heel_strikes_than_the_window_is_an_error() {
+        let err = steadiness_of_values(&[0.06; 5], &Default::default()).unwrap_err();
+        assert_eq!(
+            err,
+            MetricsError::TooFewEvents {
+                what: "heel strikes",
+                found: 5,
+                needed: 6
+            }
+        );
+        let one = SteadinessOptions {
+            heel_strikes: 1,
+            ..Default::default()
+        };
+        assert!(matches!(
+            steadiness_of_values(&[0.06; 5], &one),
+            Err(MetricsError::InvalidParameter {
+                name: "heel_strikes",
+                ..
+            })
+        ));
+    }
+}
