@@ -469,3 +469,194 @@ fn angle_r2(samples: &[Sample], ip: [f64; 2]) -> Result<AngleR2, MetricsError> {
         ss_tot,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const N: usize = 300;
+    const P_LEFT: [f64; 2] = [0.02, 0.25];
+    const P_RIGHT: [f64; 2] = [-0.01, 0.30];
+
+    /// World-frame signals of a synthetic walk: in each window the stance leg's force points at
+    /// the CoM plus its target, elsewhere both legs carry an unrelated force.
+    struct Walk {
+        com_x: Vec<f64>,
+        com_z: Vec<f64>,
+        legs: [[Vec<f64>; 4]; 2],
+    }
+
+    impl Walk {
+        fn new(windows: &[(SupportWindow, [f64; 2])]) -> Self {
+            let com_x: Vec<f64> = (0..N).map(|k| 0.013 * k as f64).collect();
+            let com_z: Vec<f64> = (0..N)
+                .map(|k| 1.0 + 0.02 * (0.05 * k as f64).sin())
+                .collect();
+            let unrelated = [vec![50.0; N], vec![10.0; N], com_x.clone(), vec![0.0; N]];
+            let mut walk = Walk {
+                com_x,
+                com_z,
+                legs: [unrelated.clone(), unrelated],
+            };
+            for (w, target) in windows {
+                walk.aim(w.foot, w.start..w.end, *target);
+            }
+            walk
+        }
+
+        /// Aims the `foot`'s forces over `samples` at CoM + `target`, the CoP rolling forward.
+        fn aim(&mut self, foot: Foot, samples: std::ops::Range<usize>, target: [f64; 2]) {
+            let leg = &mut self.legs[foot as usize];
+            let len = samples.len() as f64;
+            for (i, k) in samples.enumerate() {
+                let cop_x = self.com_x[k] - 0.15 + 0.3 * i as f64 / len;
+                let dx = self.com_x[k] + target[0] - cop_x;
+                let dz = self.com_z[k] + target[1];
+                let scale = 700.0 * (1.0 + 0.2 * (i as f64 / len)) / dx.hypot(dz);
+                [leg[0][k], leg[1][k], leg[2][k], leg[3][k]] = [scale * dx, scale * dz, cop_x, 0.0];
+            }
+        }
+
+        fn signals(&self) -> IpSignals<'_> {
+            fn leg(l: &[Vec<f64>; 4]) -> LegGrf<'_> {
+                LegGrf {
+                    fx: &l[0],
+                    fz: &l[1],
+                    cop_x: &l[2],
+                    cop_z: &l[3],
+                }
+            }
+            IpSignals {
+                com_x: &self.com_x,
+                com_z: &self.com_z,
+                left: leg(&self.legs[0]),
+                right: leg(&self.legs[1]),
+            }
+        }
+    }
+
+    fn window(foot: Foot, start: usize, end: usize) -> SupportWindow {
+        SupportWindow {
+            foot,
+            start,
+            end,
+            start_time: 0.0,
+            end_time: 0.0,
+        }
+    }
+
+    fn windows() -> [SupportWindow; 2] {
+        [window(Foot::Left, 20, 120), window(Foot::Right, 150, 250)]
+    }
+
+    fn near(fit: &IpFit, p: [f64; 2], tol: f64) -> bool {
+        (fit.ip_x - p[0]).abs() < tol && (fit.ip_z - p[1]).abs() < tol
+    }
+
+    #[test]
+    fn each_phase_uses_only_its_stance_legs_force() {
+        let [l, r] = windows();
+        let walk = Walk::new(&[(l, P_LEFT), (r, P_RIGHT)]);
+        for method in [IpMethod::default(), IpMethod::LeastSquares] {
+            let options = IpOptions {
+                method,
+                ..Default::default()
+            };
+            let fits = ip_r2_single_support(&walk.signals(), &windows(), &options).unwrap();
+            assert!(
+                near(&fits.phases[0].fit, P_LEFT, 1e-9),
+                "{:?}",
+                fits.phases[0]
+            );
+            assert!(
+                near(&fits.phases[1].fit, P_RIGHT, 1e-9),
+                "{:?}",
+                fits.phases[1]
+            );
+            assert!(fits.phases.iter().all(|p| (p.fit.r2.r2 - 1.0).abs() < 1e-9));
+            assert_eq!(fits.pooled.samples, 200);
+            assert!(
+                fits.pooled.r2.r2 < 1.0 - 1e-6,
+                "two IPs pooled: {:?}",
+                fits.pooled
+            );
+            assert!(fits.pooled.ip_x < 0.03 && fits.pooled.ip_x > -0.02);
+        }
+    }
+
+    #[test]
+    fn a_trimmed_portion_leaves_out_the_phase_edges() {
+        let [l, _] = windows();
+        let mut walk = Walk::new(&[(l, P_LEFT)]);
+        walk.aim(Foot::Left, 20..30, [0.5, 0.5]);
+        walk.aim(Foot::Left, 110..120, [-0.5, 0.1]);
+        let full = ip_r2_single_support(&walk.signals(), &[l], &IpOptions::default()).unwrap();
+        assert!(full.phases[0].fit.r2.r2 < 0.999, "{:?}", full.phases[0]);
+        let middle = IpOptions {
+            portion: PhasePortion {
+                start_fraction: 0.1,
+                end_fraction: 0.9,
+            },
+            ..Default::default()
+        };
+        let trimmed = ip_r2_single_support(&walk.signals(), &[l], &middle).unwrap();
+        assert_eq!(trimmed.phases[0].fit.samples, 80);
+        assert!(
+            near(&trimmed.phases[0].fit, P_LEFT, 1e-9),
+            "{:?}",
+            trimmed.phases[0]
+        );
+    }
+
+    #[test]
+    fn an_error_inside_a_phase_names_the_phase() {
+        let [l, r] = windows();
+        let mut walk = Walk::new(&[(l, P_LEFT), (r, P_RIGHT)]);
+        walk.legs[1][0][170] = 0.0;
+        walk.legs[1][1][170] = 0.0;
+        let err = ip_r2_single_support(&walk.signals(), &windows(), &IpOptions::default());
+        let Err(MetricsError::InWindow {
+            window: 1, source, ..
+        }) = err
+        else {
+            panic!("{err:?}")
+        };
+        assert_eq!(
+            *source,
+            MetricsError::ZeroForce {
+                index: 20,
+                fx: 0.0,
+                fz: 0.0
+            }
+        );
+        let beyond = [window(Foot::Left, 250, N + 1)];
+        let err = ip_r2_single_support(&walk.signals(), &beyond, &IpOptions::default());
+        assert!(err.unwrap_err().to_string().contains("301"));
+    }
+
+    #[test]
+    fn portions_outside_the_unit_interval_are_rejected() {
+        let walk = Walk::new(&[]);
+        for (start_fraction, end_fraction) in [(-0.1, 1.0), (0.5, 0.5), (0.0, 1.2)] {
+            let options = IpOptions {
+                portion: PhasePortion {
+                    start_fraction,
+                    end_fraction,
+                },
+                ..Default::default()
+            };
+            let err = ip_r2_single_support(&walk.signals(), &windows(), &options).unwrap_err();
+            assert!(
+                matches!(err, MetricsError::InvalidParameter { .. }),
+                "{err}"
+            );
+        }
+    }
+
+    #[test]
+    fn line_orientation_maps_both_directions_of_a_line_to_one_angle() {
+        let up = line_orientation(0.1, 1.0);
+        assert!((up - line_orientation(-0.1, -1.0)).abs() < 1e-15);
+        assert!((0.0..std::f64::consts::PI).contains(&up));
+    }
+}
