@@ -80,40 +80,35 @@ fn assert_ip(what: &str, fit: &IpFit, want: [f64; 2], tol: f64) {
     assert_close(&format!("{what} ip_z"), fit.ip_z, want[1], tol);
 }
 
-#[test]
-fn s1_concurrent_lines_give_their_common_point_and_r2_one() {
-    let case = ip_case("S1_");
+/// Both estimators against the generator: A against BFGS and Nelder–Mead, B against the
+/// closed form, IP and R² to `tol`.
+fn assert_matches_reference(case: &IpCase, tol: f64) {
     let a = case.fit(A).unwrap();
-    assert_ip("A vs BFGS", &a, case.ip_sum_abs_dist_bfgs_from_0_0p2, 1e-6);
+    assert_ip("A vs BFGS", &a, case.ip_sum_abs_dist_bfgs_from_0_0p2, tol);
     assert_ip(
         "A vs Nelder-Mead",
         &a,
         case.ip_sum_abs_dist_nelder_mead_multistart,
-        1e-6,
+        tol,
     );
-    assert_close("A R²", a.r2.r2, case.r2_at_ip_sum_abs, 1e-6);
-    assert_close("A SS_tot", a.r2.ss_tot, case.ss_tot, 1e-9);
+    assert_close("A R² vs BFGS", a.r2.r2, case.r2_at_ip_sum_abs, tol);
+    assert_close("A R² vs Nelder-Mead", a.r2.r2, case.r2_at_nm, tol);
     let b = case.fit(IpMethod::LeastSquares).unwrap();
-    assert_ip("B", &b, case.ip_sum_sq_dist_closed_form, 1e-6);
-    assert_close("B R²", b.r2.r2, case.r2_at_ip_sum_sq, 1e-6);
+    assert_ip("B", &b, case.ip_sum_sq_dist_closed_form, tol);
+    assert_close("B R²", b.r2.r2, case.r2_at_ip_sum_sq, tol);
+}
+
+#[test]
+fn s1_concurrent_lines_give_their_common_point_and_r2_one() {
+    let case = ip_case("S1_");
+    assert_matches_reference(&case, 1e-6);
+    let a = case.fit(A).unwrap();
+    assert_close("A SS_tot", a.r2.ss_tot, case.ss_tot, 1e-9);
 }
 
 #[test]
 fn s2_noisy_lines_match_both_estimators_to_1e_3() {
-    let case = ip_case("S2_");
-    let a = case.fit(A).unwrap();
-    assert_ip("A vs BFGS", &a, case.ip_sum_abs_dist_bfgs_from_0_0p2, 1e-3);
-    assert_ip(
-        "A vs Nelder-Mead",
-        &a,
-        case.ip_sum_abs_dist_nelder_mead_multistart,
-        1e-3,
-    );
-    assert_close("A R² vs BFGS", a.r2.r2, case.r2_at_ip_sum_abs, 1e-3);
-    assert_close("A R² vs Nelder-Mead", a.r2.r2, case.r2_at_nm, 1e-3);
-    let b = case.fit(IpMethod::LeastSquares).unwrap();
-    assert_ip("B", &b, case.ip_sum_sq_dist_closed_form, 1e-3);
-    assert_close("B R²", b.r2.r2, case.r2_at_ip_sum_sq, 1e-3);
+    assert_matches_reference(&ip_case("S2_"), 1e-3);
 }
 
 const ALL_CASES: [&str; 5] = ["S1_", "S2_", "S3_", "S3b_", "S4_"];

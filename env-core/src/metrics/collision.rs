@@ -58,7 +58,7 @@ pub struct CollisionAngles {
 }
 
 /// Θ, Λ, Φ and CF over the samples given (metrics-spec §3.2). `fx`, `fz` are the total GRF
-/// (both feet) [N], `vx`, `vz` the CoM velocity [m/s].
+/// (both feet) (N), `vx`, `vz` the CoM velocity (m/s).
 ///
 /// ```
 /// use env_core::metrics::{collision_angles, CollisionWeighting};
@@ -93,10 +93,10 @@ pub fn collision_angles(
         // and CF ≤ 1 holds exactly.
         potential += w * (a.theta.abs() + a.lambda.abs());
     }
-    if !(w_sum > 0.0) {
+    if w_sum.is_nan() || w_sum <= 0.0 {
         return Err(MetricsError::ZeroWeight { n });
     }
-    if !(potential > 0.0) {
+    if potential.is_nan() || potential <= 0.0 {
         return Err(MetricsError::ZeroPotentialCollision {
             potential: potential / w_sum,
         });

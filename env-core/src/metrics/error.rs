@@ -50,9 +50,9 @@ pub enum MetricsError {
     TimeNotIncreasing {
         /// Index of the offending sample.
         index: usize,
-        /// Time of the sample before it [s].
+        /// Time of the sample before it (s).
         previous: f64,
-        /// Its time [s].
+        /// Its time (s).
         value: f64,
     },
     /// A scalar parameter is out of its range.
@@ -82,9 +82,9 @@ pub enum MetricsError {
     ZeroForce {
         /// Index of the sample.
         index: usize,
-        /// Its horizontal component [N].
+        /// Its horizontal component (N).
         fx: f64,
-        /// Its vertical component [N].
+        /// Its vertical component (N).
         fz: f64,
     },
     /// The force lines are (nearly) parallel, so no intersection point exists
@@ -119,9 +119,9 @@ pub enum MetricsError {
     NoConvergence {
         /// Iterations made.
         iterations: usize,
-        /// Last horizontal coordinate [m].
+        /// Last horizontal coordinate (m).
         x: f64,
-        /// Last vertical coordinate [m].
+        /// Last vertical coordinate (m).
         z: f64,
     },
     /// Too few gait events for the metric.
@@ -143,13 +143,13 @@ pub enum MetricsError {
     /// Θ + Λ = 0: no potential collision, so the collision fraction is 0/0 (metrics-spec §3.2).
     #[error("the collision fraction is undefined: Θ + Λ = {potential} rad")]
     ZeroPotentialCollision {
-        /// Θ + Λ [rad].
+        /// Θ + Λ (rad).
         potential: f64,
     },
     /// The body did not move forward, so a cost per distance is undefined (metrics-spec §3.2).
     #[error("the distance travelled is {distance} m; a cost of transport needs forward motion")]
     NoProgress {
-        /// Horizontal distance travelled [m].
+        /// Horizontal distance travelled (m).
         distance: f64,
     },
     /// A metric failed inside one window of a multi-window evaluation.

@@ -31,14 +31,22 @@ impl Foot {
             Foot::Right => Foot::Left,
         }
     }
+
+    /// `left` for the left foot, `right` for the right one.
+    pub fn pick<T>(self, left: T, right: T) -> T {
+        match self {
+            Foot::Left => left,
+            Foot::Right => right,
+        }
+    }
 }
 
 /// How contacts are detected (metrics-spec §2.1 step 2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EventOptions {
-    /// Body weight m·g [N]; must be > 0.
+    /// Body weight m·g (N); must be > 0.
     pub body_weight: f64,
-    /// Contact threshold as a fraction of body weight [-]. Default
+    /// Contact threshold as a fraction of body weight (-). Default
     /// [`DEFAULT_CONTACT_THRESHOLD`] = 0.05, the value of the group's tool for force-plate data.
     /// **UNVERIFIED**: the threshold the paper used on simulation output (metrics-spec §2.1,
     /// §9 item 1). A higher value ignores light heel sliding at touchdown; a lower one reacts to
@@ -47,7 +55,7 @@ pub struct EventOptions {
 }
 
 impl EventOptions {
-    /// Options for a body weight [N] with the default threshold fraction.
+    /// Options for a body weight (N) with the default threshold fraction.
     pub fn new(body_weight: f64) -> Self {
         Self {
             body_weight,
@@ -68,7 +76,7 @@ pub struct GaitEvent {
     pub foot: Foot,
     /// Sample index.
     pub index: usize,
-    /// Time of that sample [s].
+    /// Time of that sample (s).
     pub time: f64,
 }
 
@@ -99,9 +107,9 @@ pub struct SupportWindow {
     pub start: usize,
     /// One past the last sample: the sample of the event that ends the window.
     pub end: usize,
-    /// Time of `start` [s].
+    /// Time of `start` (s).
     pub start_time: f64,
-    /// Time of `end` [s].
+    /// Time of `end` (s).
     pub end_time: f64,
 }
 
@@ -116,7 +124,7 @@ impl SupportWindow {
         }
     }
 
-    /// Duration `end_time − start_time` [s].
+    /// Duration `end_time − start_time` (s).
     pub fn duration(&self) -> f64 {
         self.end_time - self.start_time
     }
@@ -132,7 +140,7 @@ pub struct Stride {
 }
 
 impl Stride {
-    /// Stride time [s].
+    /// Stride time (s).
     pub fn duration(&self) -> f64 {
         self.end.time - self.start.time
     }
@@ -170,7 +178,7 @@ impl GaitEvents {
 /// Detects the gait events of a record from the vertical GRF of each foot
 /// (metrics-spec §2.1 steps 2–3).
 ///
-/// `time` [s] must strictly increase; `fz_left`, `fz_right` [N] are the vertical ground reaction
+/// `time` (s) must strictly increase; `fz_left`, `fz_right` (N) are the vertical ground reaction
 /// forces of the feet (`y` of model-spec), sampled with `time`.
 ///
 /// ```
@@ -195,7 +203,6 @@ pub fn detect_gait_events(
     let threshold = options.threshold();
     let left = contacts_of(Foot::Left, fz_left, threshold);
     let right = contacts_of(Foot::Right, fz_right, threshold);
-    let side = |foot: Foot| if foot == Foot::Left { &left } else { &right };
 
     let mut contacts: Vec<Contact> = left.iter().chain(&right).copied().collect();
     contacts.sort_by_key(|c| (c.first, c.foot == Foot::Right));
@@ -220,7 +227,7 @@ pub fn detect_gait_events(
     let mut single_support = Vec::new();
     let mut double_support = Vec::new();
     for c in &contacts {
-        let others = side(c.foot.other());
+        let others = c.foot.pick(&right, &left);
         // Contralateral contacts that began no later than `c` (the last is `prev`) and after it.
         let split = others.partition_point(|o| o.first <= c.first);
         let prev = split.checked_sub(1).map(|k| others[k]);

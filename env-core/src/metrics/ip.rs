@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::events::{Foot, SupportWindow};
+use super::events::SupportWindow;
 use super::lad::{self, Line};
 use super::{checks, MetricsError};
 
@@ -20,7 +20,7 @@ pub const IP_START: [f64; 2] = [0.0, 0.2];
 /// forces with a 0.01 rad wobble (fixture S3) give about 1e4.
 pub const MAX_CONDITION: f64 = 1e12;
 
-/// Mean squared spread of the force angles [rad²] at or below which R² counts as 0/0
+/// Mean squared spread of the force angles (rad²) at or below which R² counts as 0/0
 /// (metrics-spec §2.6): angles that vary by less than 1e-12 rad are constant to rounding.
 const ZERO_ANGLE_VARIANCE: f64 = 1e-24;
 
@@ -35,7 +35,7 @@ pub enum IpMethod {
     /// (S3b, metrics-spec §2.6). `start` (default [`IP_START`]) only breaks ties between
     /// equally good points.
     SumAbsDistance {
-        /// Start point of the search, relative to the CoM [m].
+        /// Start point of the search, relative to the CoM (m).
         start: [f64; 2],
     },
     /// Estimator B: closed-form least squares of the perpendicular distances,
@@ -55,22 +55,22 @@ impl Default for IpMethod {
 pub struct AngleR2 {
     /// R² = 1 − SS_res / SS_tot; at most 1, no lower bound.
     pub r2: f64,
-    /// SS_res = Σ_k (θ_exp,k − θ_mod,k)² [rad²].
+    /// SS_res = Σ_k (θ_exp,k − θ_mod,k)² (rad²).
     pub ss_res: f64,
-    /// SS_tot = Σ_k (θ_exp,k − mean θ_exp)² [rad²].
+    /// SS_tot = Σ_k (θ_exp,k − mean θ_exp)² (rad²).
     pub ss_tot: f64,
 }
 
 /// An IP estimate and its R² (metrics-spec §2.3–§2.4).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IpFit {
-    /// Horizontal IP position relative to the CoM [m], positive forward.
+    /// Horizontal IP position relative to the CoM (m), positive forward.
     pub ip_x: f64,
-    /// Vertical IP position relative to the CoM [m], positive up.
+    /// Vertical IP position relative to the CoM (m), positive up.
     pub ip_z: f64,
     /// R² of the force directions against the CoP→IP directions, with its sums.
     pub r2: AngleR2,
-    /// The estimator's objective at the IP: S₁ = Σ δ_k [m] for estimator A, S₂ = Σ δ_k² [m²]
+    /// The estimator's objective at the IP: S₁ = Σ δ_k (m) for estimator A, S₂ = Σ δ_k² (m²)
     /// for estimator B.
     pub objective: f64,
     /// Number of force samples used.
@@ -91,7 +91,7 @@ pub fn line_orientation(x: f64, z: f64) -> f64 {
 
 /// Estimates the IP of the force lines and its R² (metrics-spec §2.2–§2.4).
 ///
-/// `cop_x`, `cop_z` [m] are the centre of pressure relative to the CoM (the base points b_k),
+/// `cop_x`, `cop_z` (m) are the centre of pressure relative to the CoM (the base points b_k),
 /// `force_x`, `force_z` the GRF (any unit: only directions matter). At least two samples, all
 /// finite, no zero force, and lines that are not all parallel ([`MetricsError::ParallelForces`],
 /// metrics-spec §2.6). Non-finite samples are rejected rather than skipped as the S1 tool's NaN
@@ -117,7 +117,7 @@ pub fn ip_r2(
     fit(&samples(cop_x, cop_z, force_x, force_z)?, method)
 }
 
-/// The R² of metrics-spec §2.4 for a given IP (`ip_x`, `ip_z` relative to the CoM [m]) and force
+/// The R² of metrics-spec §2.4 for a given IP (`ip_x`, `ip_z` relative to the CoM (m)) and force
 /// samples (as in [`ip_r2`]). Fails with [`MetricsError::ZeroAngleVariance`] when the force
 /// angles do not vary (parallel forces: R² = 1 − x/0).
 pub fn r2_at(
@@ -135,13 +135,13 @@ pub fn r2_at(
 /// The ground reaction force of one leg, sampled with the CoM.
 #[derive(Debug, Clone, Copy)]
 pub struct LegGrf<'a> {
-    /// Horizontal GRF [N].
+    /// Horizontal GRF (N).
     pub fx: &'a [f64],
-    /// Vertical GRF [N].
+    /// Vertical GRF (N).
     pub fz: &'a [f64],
-    /// Horizontal CoP position in world coordinates [m].
+    /// Horizontal CoP position in world coordinates (m).
     pub cop_x: &'a [f64],
-    /// Vertical CoP position in world coordinates [m] (ground height on level ground,
+    /// Vertical CoP position in world coordinates (m) (ground height on level ground,
     /// metrics-spec §2.1 step 5).
     pub cop_z: &'a [f64],
 }
@@ -149,14 +149,31 @@ pub struct LegGrf<'a> {
 /// World-frame signals for the IP of single-support phases (metrics-spec §2.1–§2.2).
 #[derive(Debug, Clone, Copy)]
 pub struct IpSignals<'a> {
-    /// Horizontal CoM position [m].
+    /// Horizontal CoM position (m).
     pub com_x: &'a [f64],
-    /// Vertical CoM position [m].
+    /// Vertical CoM position (m).
     pub com_z: &'a [f64],
     /// Left leg's GRF and CoP.
     pub left: LegGrf<'a>,
     /// Right leg's GRF and CoP.
     pub right: LegGrf<'a>,
+}
+
+impl IpSignals<'_> {
+    /// The stance leg's samples of the `portion` of a window, CoP relative to the CoM.
+    fn phase_samples(
+        &self,
+        window: &SupportWindow,
+        portion: PhasePortion,
+        n: usize,
+    ) -> Result<Vec<Sample>, MetricsError> {
+        checks::range("single-support window", window.start, window.end, n)?;
+        let leg = window.foot.pick(self.left, self.right);
+        let r = portion.apply(window.start, window.end);
+        let rel_x: Vec<f64> = r.clone().map(|k| leg.cop_x[k] - self.com_x[k]).collect();
+        let rel_z: Vec<f64> = r.clone().map(|k| leg.cop_z[k] - self.com_z[k]).collect();
+        samples(&rel_x, &rel_z, &leg.fx[r.clone()], &leg.fz[r])
+    }
 }
 
 /// The part of each single-support phase that enters the IP (metrics-spec §2.1 step 3).
@@ -284,19 +301,8 @@ pub fn ip_r2_single_support(
     let mut phases = Vec::with_capacity(windows.len());
     let mut pooled = Vec::new();
     for (index, window) in windows.iter().enumerate() {
-        let leg = if window.foot == Foot::Left {
-            left
-        } else {
-            right
-        };
-        let phase = checks::range("single-support window", window.start, window.end, n)
-            .map(|_| options.portion.apply(window.start, window.end))
-            .and_then(|portion| {
-                let rel_x: Vec<f64> = portion.clone().map(|k| leg.cop_x[k] - com_x[k]).collect();
-                let rel_z: Vec<f64> = portion.clone().map(|k| leg.cop_z[k] - com_z[k]).collect();
-                let (fx, fz) = (&leg.fx[portion.clone()], &leg.fz[portion]);
-                samples(&rel_x, &rel_z, fx, fz)
-            })
+        let phase = signals
+            .phase_samples(window, options.portion, n)
             .and_then(|s| {
                 pooled.extend_from_slice(&s);
                 fit(&s, options.method)
@@ -367,7 +373,7 @@ fn fit(samples: &[Sample], method: IpMethod) -> Result<IpFit, MetricsError> {
     let lines: Vec<Line> = samples.iter().map(Sample::line).collect();
     let normal_sum = NormalSum::of(&lines);
     let condition = normal_sum.condition();
-    if !(condition <= MAX_CONDITION) {
+    if condition.is_nan() || condition > MAX_CONDITION {
         return Err(MetricsError::ParallelForces {
             n: samples.len(),
             condition,
@@ -460,7 +466,7 @@ fn angle_r2(samples: &[Sample], ip: [f64; 2]) -> Result<AngleR2, MetricsError> {
         .zip(&measured)
         .map(|(s, t)| (t - line_orientation(ip[0] - s.base[0], ip[1] - s.base[1])).powi(2))
         .sum();
-    if !(ss_tot > ZERO_ANGLE_VARIANCE * n as f64) {
+    if ss_tot.is_nan() || ss_tot <= ZERO_ANGLE_VARIANCE * n as f64 {
         return Err(MetricsError::ZeroAngleVariance { ss_tot, n });
     }
     Ok(AngleR2 {
@@ -473,6 +479,7 @@ fn angle_r2(samples: &[Sample], ip: [f64; 2]) -> Result<AngleR2, MetricsError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::metrics::Foot;
 
     const N: usize = 300;
     const P_LEFT: [f64; 2] = [0.02, 0.25];

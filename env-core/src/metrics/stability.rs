@@ -24,11 +24,11 @@ pub enum BosPoint {
 /// Options of the margin of stability (metrics-spec §4.1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MosOptions {
-    /// Pendulum length l [m] of ω₀ = √(g/l). Default 1.0 m, the Geyer–Herr leg (thigh 0.5 m +
+    /// Pendulum length l (m) of ω₀ = √(g/l). Default 1.0 m, the Geyer–Herr leg (thigh 0.5 m +
     /// shank 0.5 m, hip to ground with the leg extended). **UNVERIFIED**: the paper's l; Hof's
     /// practical alternative is 1.2 × trochanteric height.
     pub leg_length: f64,
-    /// Gravitational acceleration g [m/s²]. Default 9.81 (**UNVERIFIED**: the paper's value).
+    /// Gravitational acceleration g (m/s²). Default 9.81 (**UNVERIFIED**: the paper's value).
     pub gravity: f64,
     /// The foot point bounding the base of support; default [`BosPoint::Heel`] (**UNVERIFIED**).
     pub bos_point: BosPoint,
@@ -45,18 +45,18 @@ impl Default for MosOptions {
 }
 
 impl MosOptions {
-    /// ω₀ = √(g/l) [1/s]; 3.13209 for the defaults.
+    /// ω₀ = √(g/l) (1/s); 3.13209 for the defaults.
     pub fn omega0(&self) -> f64 {
         (self.gravity / self.leg_length).sqrt()
     }
 }
 
-/// Extrapolated centre of mass XcoM = x + v/ω₀ [m] (Hof et al. 2005; metrics-spec §4.1).
+/// Extrapolated centre of mass XcoM = x + v/ω₀ (m) (Hof et al. 2005; metrics-spec §4.1).
 pub fn extrapolated_com(x: f64, v: f64, omega0: f64) -> f64 {
     x + v / omega0
 }
 
-/// Anterior-posterior margin of stability b = x_BoS − XcoM [m]; positive when the XcoM is behind
+/// Anterior-posterior margin of stability b = x_BoS − XcoM (m); positive when the XcoM is behind
 /// the base-of-support boundary (metrics-spec §4.1).
 ///
 /// ```
@@ -69,7 +69,7 @@ pub fn margin_of_stability(x: f64, v: f64, bos_x: f64, omega0: f64) -> f64 {
     bos_x - extrapolated_com(x, v, omega0)
 }
 
-/// Horizontal positions of one foot's contact points [m], sampled with the CoM.
+/// Horizontal positions of one foot's contact points (m), sampled with the CoM.
 #[derive(Debug, Clone, Copy)]
 pub struct FootPoints<'a> {
     /// Heel contact point.
@@ -90,9 +90,9 @@ impl<'a> FootPoints<'a> {
 /// Signals for the margin of stability at heel strikes (metrics-spec §4.1).
 #[derive(Debug, Clone, Copy)]
 pub struct MosSignals<'a> {
-    /// Horizontal CoM position [m].
+    /// Horizontal CoM position (m).
     pub com_x: &'a [f64],
-    /// Horizontal CoM velocity [m/s].
+    /// Horizontal CoM velocity (m/s).
     pub com_vx: &'a [f64],
     /// Left foot's points.
     pub left: FootPoints<'a>,
@@ -105,9 +105,9 @@ pub struct MosSignals<'a> {
 pub struct MosSample {
     /// The heel strike (its foot is the newly landed one).
     pub heel_strike: GaitEvent,
-    /// Extrapolated CoM [m].
+    /// Extrapolated CoM (m).
     pub xcom: f64,
-    /// Margin of stability b [m].
+    /// Margin of stability b (m).
     pub mos: f64,
 }
 
@@ -142,7 +142,7 @@ pub fn mos_at_heel_strikes(
         .iter()
         .map(|&hs| {
             let k = checks::range("heel strike", hs.index, hs.index + 1, n)?.start;
-            let foot = if hs.foot == Foot::Left { left } else { right };
+            let foot = hs.foot.pick(left, right);
             let bos_x = foot.point(options.bos_point)[k];
             Ok(MosSample {
                 heel_strike: hs,
@@ -153,9 +153,9 @@ pub fn mos_at_heel_strikes(
         .collect()
 }
 
-/// Default number of consecutive heel strikes of the steadiness test: 6 **[paper]**.
+/// Default number of consecutive heel strikes of the steadiness test: 6 **\[paper\]** (metrics-spec §4.2).
 pub const STEADY_HEEL_STRIKES: usize = 6;
-/// Default largest MoS range of a steady gait: 0.75 cm **[paper]**.
+/// Default largest MoS range of a steady gait: 0.75 cm **\[paper\]** (metrics-spec §4.2).
 pub const STEADY_MAX_RANGE: f64 = 0.0075;
 
 /// Whether heel strikes of both feet form one sequence (metrics-spec §4.2).
@@ -186,7 +186,7 @@ pub struct SteadinessOptions {
     /// Consecutive heel strikes judged together; default [`STEADY_HEEL_STRIKES`] = 6.
     /// **UNVERIFIED** (attributed to Song & Geyer 2015 and the paper).
     pub heel_strikes: usize,
-    /// Largest max − min of the MoS over them for a steady gait [m]; default
+    /// Largest max − min of the MoS over them for a steady gait (m); default
     /// [`STEADY_MAX_RANGE`] = 0.0075. **UNVERIFIED**, as `heel_strikes`.
     pub max_range: f64,
     /// Pooled or per-foot sequences (**UNVERIFIED**).
@@ -211,7 +211,7 @@ impl Default for SteadinessOptions {
 pub struct Steadiness {
     /// `range < max_range`.
     pub steady: bool,
-    /// The judged MoS range max − min [m] (stage 2 of the staged cost adds it, metrics-spec
+    /// The judged MoS range max − min (m) (stage 2 of the staged cost adds it, metrics-spec
     /// §5.2).
     pub range: f64,
 }
