@@ -9,6 +9,18 @@ pub(crate) type Series<'a> = (&'static str, &'a [f64]);
 /// Checks that the series are non-empty, at least `min` long, equally long (the first one is the
 /// reference) and finite. Returns the common length.
 pub(crate) fn series(min: usize, all: &[Series<'_>]) -> Result<usize, MetricsError> {
+    let len = lengths(min, all)?;
+    for &(name, values) in all {
+        if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(MetricsError::NonFinite { name, index, value });
+        }
+    }
+    Ok(len)
+}
+
+/// As [`series`] without the finiteness check, for signals of which only some samples are used
+/// (a swing foot's CoP is NaN while it is unloaded).
+pub(crate) fn lengths(min: usize, all: &[Series<'_>]) -> Result<usize, MetricsError> {
     let Some(&(reference, first)) = all.first() else {
         return Ok(0);
     };
@@ -23,18 +35,13 @@ pub(crate) fn series(min: usize, all: &[Series<'_>]) -> Result<usize, MetricsErr
             min,
         });
     }
-    for &(name, values) in all {
-        if values.len() != len {
-            return Err(MetricsError::LengthMismatch {
-                name,
-                len: values.len(),
-                reference,
-                expected: len,
-            });
-        }
-        if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(MetricsError::NonFinite { name, index, value });
-        }
+    if let Some(&(name, values)) = all.iter().find(|(_, v)| v.len() != len) {
+        return Err(MetricsError::LengthMismatch {
+            name,
+            len: values.len(),
+            reference,
+            expected: len,
+        });
     }
     Ok(len)
 }

@@ -262,7 +262,8 @@ pub struct IpPhases {
 }
 
 /// IP and R² of each single-support phase, using only the stance leg's force, and pooled over
-/// all phases (metrics-spec §2.1–§2.4). `windows` are usually
+/// all phases (metrics-spec §2.1–§2.4). Only the stance leg's samples inside the windows must be
+/// finite; errors inside a phase give sample indices relative to the phase's portion. `windows` are usually
 /// [`GaitEvents::single_support`](super::GaitEvents::single_support) of the steady strides.
 pub fn ip_r2_single_support(
     signals: &IpSignals<'_>,
@@ -275,7 +276,9 @@ pub fn ip_r2_single_support(
         left,
         right,
     } = *signals;
-    let n = checks::series(
+    // Only the stance leg's samples in the windows are used, and checked by `samples`: a swing
+    // foot's CoP may be NaN.
+    let n = checks::lengths(
         1,
         &[
             ("com_x", com_x),
@@ -486,7 +489,8 @@ mod tests {
     const P_RIGHT: [f64; 2] = [-0.01, 0.30];
 
     /// World-frame signals of a synthetic walk: in each window the stance leg's force points at
-    /// the CoM plus its target, elsewhere both legs carry an unrelated force.
+    /// the CoM plus its target; elsewhere both legs carry an unrelated force and a NaN CoP, as
+    /// the recorder gives for an unloaded foot.
     struct Walk {
         com_x: Vec<f64>,
         com_z: Vec<f64>,
@@ -499,7 +503,12 @@ mod tests {
             let com_z: Vec<f64> = (0..N)
                 .map(|k| 1.0 + 0.02 * (0.05 * k as f64).sin())
                 .collect();
-            let unrelated = [vec![50.0; N], vec![10.0; N], com_x.clone(), vec![0.0; N]];
+            let unrelated = [
+                vec![50.0; N],
+                vec![10.0; N],
+                vec![f64::NAN; N],
+                vec![0.0; N],
+            ];
             let mut walk = Walk {
                 com_x,
                 com_z,
