@@ -14,7 +14,7 @@ use super::{checks, MetricsError};
 /// Default contact threshold: 5 % of body weight (metrics-spec §2.1 step 2, the S1 tool's value).
 pub const DEFAULT_CONTACT_THRESHOLD: f64 = 0.05;
 
-/// A foot of the planar walker.
+/// A foot of the planar walker (metrics-spec §1: both legs in one sagittal plane).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Foot {
     /// The left foot.
@@ -24,7 +24,7 @@ pub enum Foot {
 }
 
 impl Foot {
-    /// The contralateral foot.
+    /// The contralateral foot (metrics-spec §2.1 step 3).
     pub fn other(self) -> Foot {
         match self {
             Foot::Left => Foot::Right,
@@ -32,7 +32,8 @@ impl Foot {
         }
     }
 
-    /// `left` for the left foot, `right` for the right one.
+    /// `left` for the left foot, `right` for the right one: selects a foot's signals
+    /// (metrics-spec §2.2: only the stance leg's force enters the IP).
     pub fn pick<T>(self, left: T, right: T) -> T {
         match self {
             Foot::Left => left,
@@ -55,7 +56,7 @@ pub struct EventOptions {
 }
 
 impl EventOptions {
-    /// Options for a body weight (N) with the default threshold fraction.
+    /// Options for a body weight (N) with the default threshold fraction (metrics-spec §2.1).
     pub fn new(body_weight: f64) -> Self {
         Self {
             body_weight,
@@ -63,7 +64,7 @@ impl EventOptions {
         }
     }
 
-    /// The contact threshold in newtons: `threshold_fraction · body_weight`.
+    /// The contact threshold in newtons: `threshold_fraction · body_weight` (metrics-spec §2.1).
     pub fn threshold(&self) -> f64 {
         self.threshold_fraction * self.body_weight
     }
@@ -124,13 +125,14 @@ impl SupportWindow {
         }
     }
 
-    /// Duration `end_time − start_time` (s).
+    /// Duration `end_time − start_time` (s) of the window (metrics-spec §2.1 step 3).
     pub fn duration(&self) -> f64 {
         self.end_time - self.start_time
     }
 }
 
-/// A stride: from a heel strike to the next heel strike of the same foot.
+/// A stride: from a heel strike to the next heel strike of the same foot (metrics-spec §3.2
+/// uses strides as the collision period).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Stride {
     /// The heel strike that starts the stride.
@@ -140,7 +142,7 @@ pub struct Stride {
 }
 
 impl Stride {
-    /// Stride time (s).
+    /// Stride time (s) (model-spec check values; metrics-spec §8).
     pub fn duration(&self) -> f64 {
         self.end.time - self.start.time
     }

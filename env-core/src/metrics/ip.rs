@@ -132,7 +132,7 @@ pub fn r2_at(
     angle_r2(&samples(cop_x, cop_z, force_x, force_z)?, [ip_x, ip_z])
 }
 
-/// The ground reaction force of one leg, sampled with the CoM.
+/// The ground reaction force of one leg, sampled with the CoM (metrics-spec §2.2).
 #[derive(Debug, Clone, Copy)]
 pub struct LegGrf<'a> {
     /// Horizontal GRF (N).
@@ -240,7 +240,7 @@ pub struct IpOptions {
     pub portion: PhasePortion,
 }
 
-/// The IP of one single-support phase.
+/// The IP of one single-support phase (metrics-spec §2.1 step 3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PhaseFit {
     /// The phase (its stance foot and full window).

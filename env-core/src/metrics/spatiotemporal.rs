@@ -6,7 +6,7 @@ use super::events::{GaitEvent, Stride};
 use super::{checks, MetricsError};
 
 /// Average forward speed (x_end − x_start) / (t_end − t_start) (m/s) of a position track, e.g.
-/// the hip or the CoM (model-spec's check values use the hip).
+/// the hip or the CoM (model-spec's check values use the hip; metrics-spec §8).
 pub fn average_speed(time: &[f64], x: &[f64]) -> Result<f64, MetricsError> {
     let n = checks::time_series(2, time, &[("x", x)])?;
     Ok((x[n - 1] - x[0]) / (time[n - 1] - time[0]))
@@ -33,7 +33,7 @@ pub fn step_lengths(
 }
 
 /// Step times (s): between consecutive heel strikes of alternating feet. A pair of heel strikes
-/// of the same foot (a missed contralateral one) gives no step.
+/// of the same foot (a missed contralateral one) gives no step. Metrics-spec §8.
 pub fn step_times(heel_strikes: &[GaitEvent]) -> Vec<f64> {
     heel_strikes
         .windows(2)
@@ -42,13 +42,13 @@ pub fn step_times(heel_strikes: &[GaitEvent]) -> Vec<f64> {
         .collect()
 }
 
-/// Mean stride time (s) of the strides given.
+/// Mean stride time (s) of the strides given (metrics-spec §8).
 pub fn mean_stride_time(strides: &[Stride]) -> Result<f64, MetricsError> {
     let times: Vec<f64> = strides.iter().map(Stride::duration).collect();
     mean("strides", &times)
 }
 
-/// Cadence (steps/min): 60 / mean step time of [`step_times`].
+/// Cadence (steps/min): 60 / mean step time of [`step_times`] (metrics-spec §8).
 pub fn cadence(heel_strikes: &[GaitEvent]) -> Result<f64, MetricsError> {
     Ok(60.0 / mean("steps", &step_times(heel_strikes))?)
 }

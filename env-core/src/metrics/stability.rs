@@ -45,7 +45,7 @@ impl Default for MosOptions {
 }
 
 impl MosOptions {
-    /// ω₀ = √(g/l) (1/s); 3.13209 for the defaults.
+    /// ω₀ = √(g/l) (1/s); 3.13209 for the defaults (metrics-spec §4.1).
     pub fn omega0(&self) -> f64 {
         (self.gravity / self.leg_length).sqrt()
     }
@@ -69,7 +69,8 @@ pub fn margin_of_stability(x: f64, v: f64, bos_x: f64, omega0: f64) -> f64 {
     bos_x - extrapolated_com(x, v, omega0)
 }
 
-/// Horizontal positions of one foot's contact points (m), sampled with the CoM.
+/// Horizontal positions of one foot's contact points (m), sampled with the CoM
+/// (metrics-spec §4.1: candidates for the base-of-support boundary).
 #[derive(Debug, Clone, Copy)]
 pub struct FootPoints<'a> {
     /// Heel contact point.
@@ -100,7 +101,7 @@ pub struct MosSignals<'a> {
     pub right: FootPoints<'a>,
 }
 
-/// The margin of stability at one heel strike.
+/// The margin of stability at one heel strike (metrics-spec §4.1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MosSample {
     /// The heel strike (its foot is the newly landed one).
