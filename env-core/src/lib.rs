@@ -12,6 +12,7 @@ pub mod body;
 pub mod contact;
 pub mod error;
 pub mod muscle;
+pub mod optimize;
 pub mod params;
 pub mod reflex;
 pub mod sim;

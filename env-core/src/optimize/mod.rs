@@ -1,0 +1,6 @@
+//! Black-box optimisers for the controller parameters (metrics-spec §7).
+//!
+//! [`cmaes`] is a built-in CMA-ES: ask/tell, pycma-style stopping rules, a box-bound
+//! transform, IPOP restarts and a rayon-parallel [`cmaes::minimize`].
+
+pub mod cmaes;
