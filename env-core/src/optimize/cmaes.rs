@@ -150,7 +150,7 @@ impl Eigen {
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
         let min_eigenvalue = eig.eigenvalues[order[0]];
-        if !(min_eigenvalue > 0.0) {
+        if min_eigenvalue.is_nan() || min_eigenvalue <= 0.0 {
             return Err(CmaesError::NotPositiveDefinite {
                 min_eigenvalue,
                 iteration,
@@ -534,5 +534,101 @@ fn rank_order(a: f64, b: f64) -> Ordering {
         (true, true) => Ordering::Equal,
         (true, false) => Ordering::Greater,
         (false, true) => Ordering::Less,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn es(n: usize, lambda: usize) -> CmaesState {
+        let p = StrategyParams::new(n, lambda).unwrap();
+        CmaesState::new(p, &vec![0.0; n], 1.0, CmaesOptions::default()).unwrap()
+    }
+
+    #[test]
+    fn rank_order_puts_nan_after_infinity_and_ties_equal_zeros() {
+        let f = [f64::NAN, 2.0, f64::INFINITY, -0.0, f64::NEG_INFINITY, 0.0];
+        let mut order: Vec<usize> = (0..f.len()).collect();
+        order.sort_by(|&i, &j| rank_order(f[i], f[j]));
+        assert_eq!(order, vec![4, 3, 5, 1, 2, 0]);
+    }
+
+    #[test]
+    fn mean_moves_to_the_weighted_best_mu_candidates() {
+        // With C = I, the new mean is Σ_{i≤μ} w_i x_{i:λ} (c_m = 1).
+        let mut s = es(2, 6);
+        let z: Vec<DVector<f64>> = (0..6)
+            .map(|k| DVector::from_vec(vec![k as f64, -(k as f64)]))
+            .collect();
+        let g = s.ask_with_deviates(z).unwrap();
+        let xs: Vec<DVector<f64>> = g.candidates().to_vec();
+        // Reverse ranking: the last candidate is best.
+        let f: Vec<f64> = (0..6).map(|k| -(k as f64)).collect();
+        s.tell(g, &f).unwrap();
+        let w = s.params().weights().to_vec();
+        let expected = (0..3).fold(DVector::zeros(2), |acc, i| acc + w[i] * &xs[5 - i]);
+        assert!((s.mean() - expected).norm() < 1e-14);
+        assert_eq!(s.best().unwrap().f, -5.0);
+        assert_eq!(s.best().unwrap().x, xs[5].as_slice().to_vec());
+    }
+
+    #[test]
+    fn covariance_stays_symmetric_positive_definite_under_active_updates() {
+        use rand::SeedableRng;
+        let mut s = es(5, 10);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        for _ in 0..200 {
+            let g = s.ask(&mut rng);
+            // A rotated, ill-conditioned quadratic.
+            let f: Vec<f64> = g
+                .candidates()
+                .iter()
+                .map(|x| (x[0] + x[1]).powi(2) * 1e4 + x.iter().map(|v| v * v).sum::<f64>())
+                .collect();
+            s.tell(g, &f).unwrap();
+            let c = s.covariance();
+            assert_eq!(c, &c.transpose());
+            assert!(s.eigenvalues().iter().all(|&e| e > 0.0));
+        }
+        // The long axis (1, −1) ends up with more variance than (1, 1).
+        let c = s.covariance();
+        let along = |u: [f64; 2]| {
+            let v = DVector::from_vec(vec![u[0], u[1], 0.0, 0.0, 0.0]);
+            (v.transpose() * c * &v)[0]
+        };
+        assert!(along([1.0, -1.0]) > 100.0 * along([1.0, 1.0]));
+    }
+
+    #[test]
+    fn eigendecomposition_rejects_non_finite_and_indefinite_matrices() {
+        let mut c = DMatrix::identity(2, 2);
+        c[(1, 0)] = f64::NAN;
+        let e = Eigen::of(&c, 3, 0).unwrap_err();
+        assert!(matches!(
+            e,
+            CmaesError::NonFiniteCovariance {
+                row: 1,
+                col: 0,
+                iteration: 3,
+                ..
+            }
+        ));
+        let c = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        let e = Eigen::of(&c, 4, 0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "covariance matrix is not positive definite at iteration 4: smallest eigenvalue -1"
+        );
+    }
+
+    #[test]
+    fn eigenvalues_are_ascending_and_reconstruct_c() {
+        let c = DMatrix::from_row_slice(3, 3, &[4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 1.0]);
+        let e = Eigen::of(&c, 1, 0).unwrap();
+        assert!(e.d[0] <= e.d[1] && e.d[1] <= e.d[2]);
+        let d2 = DMatrix::from_diagonal(&e.d.map(|d| d * d));
+        assert!((&e.b * d2 * e.b.transpose() - &c).norm() < 1e-13);
+        assert!((&e.inv_sqrt * &c * &e.inv_sqrt - DMatrix::identity(3, 3)).norm() < 1e-13);
     }
 }

@@ -59,8 +59,7 @@ impl BoxBounds {
         let mut margin_lower = Vec::with_capacity(lower.len());
         let mut margin_upper = Vec::with_capacity(lower.len());
         for (index, (&lo, &up)) in lower.iter().zip(&upper).enumerate() {
-            // Written so that NaN fails too.
-            if !(lo < up) {
+            if lo.is_nan() || up.is_nan() || lo >= up {
                 return Err(CmaesError::InvalidBounds {
                     index,
                     lower: lo,
@@ -115,7 +114,7 @@ impl BoxBounds {
             .map(|(i, &yi)| {
                 let (lb, ub) = (self.lower[i], self.upper[i]);
                 let (al, au) = (self.margin_lower[i], self.margin_upper[i]);
-                if !(lb <= yi && yi <= ub) {
+                if yi.is_nan() || yi < lb || yi > ub {
                     return Err(CmaesError::OutOfBounds {
                         index: i,
                         value: yi,

@@ -92,7 +92,11 @@ pub fn minimize<F>(
 where
     F: Fn(&[f64]) -> f64 + Sync,
 {
-    if let Some(ipop) = options.ipop.as_ref().filter(|i| !(i.inc_popsize >= 1.0)) {
+    if let Some(ipop) = options
+        .ipop
+        .as_ref()
+        .filter(|i| i.inc_popsize.is_nan() || i.inc_popsize < 1.0)
+    {
         return Err(CmaesError::InvalidOption {
             name: "inc_popsize",
             value: ipop.inc_popsize.to_string(),

@@ -118,7 +118,7 @@ impl TerminationOptions {
             ("tol_up_sigma", self.tol_up_sigma),
         ];
         for (name, value) in tolerances {
-            if !(value >= 0.0) {
+            if value.is_nan() || value < 0.0 {
                 return Err(CmaesError::InvalidOption {
                     name,
                     value: value.to_string(),
@@ -254,7 +254,7 @@ impl FitnessHistory {
         while self.recent_best.len() as f64 > recent_len {
             self.recent_best.pop_back();
         }
-        if iteration % 5 == 0 {
+        if iteration.is_multiple_of(5) {
             self.every5_best.push_front(best);
             self.every5_median.push_front(median);
             if self.every5_best.len() > 20_000 {
@@ -425,8 +425,8 @@ mod tests {
         let t = TerminationOptions::default();
         // n = 10, λ = 10: 100 + 150·169 // √10 = 100 + 8016.
         assert_eq!(t.max_iter_for(10, 10), 8116);
-        // int(100 + 100·10^1.5/10) = 131.
-        assert_eq!(t.tol_stagnation_for(10, 10), 131);
+        // int(100 + 100·10^1.5/10) = int(416.2).
+        assert_eq!(t.tol_stagnation_for(10, 10), 416);
         assert!(t.validate().is_ok());
     }
 
