@@ -19,36 +19,12 @@
 use env_core::optimize::cmaes::{
     minimize, CmaesOptions, MinimizeOptions, ParameterSet, StrategyParams, TerminationOptions,
 };
+use env_core::optimize::test_functions::{ellipsoid, ellipsoid_cmaes_crate, rosenbrock, sphere};
 
 const REPETITIONS: u64 = 30;
 
-fn sphere(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum()
-}
-
-fn rosenbrock(x: &[f64]) -> f64 {
-    x.windows(2)
-        .map(|w| 100.0 * (w[0] * w[0] - w[1]).powi(2) + (w[0] - 1.0).powi(2))
-        .sum()
-}
-
-/// purecma's `elli`: Σ 1e6^{i/(n−1)} x_i².
-fn elli_purecma(x: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    x.iter()
-        .enumerate()
-        .map(|(i, v)| 1e6f64.powf(i as f64 / (n - 1.0)) * v * v)
-        .sum()
-}
-
-/// The `cmaes` crate's ellipsoid: Σ 1e6^{i/n} x_i² (metrics-spec §7.4 step 5).
-fn elli_crate(x: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    x.iter()
-        .enumerate()
-        .map(|(i, v)| 1e6f64.powf(i as f64 / n) * v * v)
-        .sum()
-}
+/// A benchmark objective.
+type Objective = fn(&[f64]) -> f64;
 
 fn median(v: &[f64]) -> f64 {
     let mut s = v.to_vec();
@@ -76,12 +52,7 @@ struct Runs {
     best_f: Vec<f64>,
 }
 
-fn repeat(
-    f: fn(&[f64]) -> f64,
-    x0: &[f64],
-    sigma0: f64,
-    options: impl Fn(u64) -> MinimizeOptions,
-) -> Runs {
+fn repeat(f: Objective, x0: &[f64], sigma0: f64, options: impl Fn(u64) -> MinimizeOptions) -> Runs {
     let mut runs = Runs {
         stop_evals: vec![],
         best_evals: vec![],
@@ -100,7 +71,7 @@ fn repeat(
 struct PurecmaCase {
     name: &'static str,
     set: ParameterSet,
-    f: fn(&[f64]) -> f64,
+    f: Objective,
     x0: Vec<f64>,
     sigma0: f64,
     lambda: usize,
@@ -149,7 +120,7 @@ fn purecma_case(case: &PurecmaCase) {
 }
 
 /// Part 2: default parameters on the `cmaes` crate's benchmark.
-fn crate_case(name: &str, f: fn(&[f64]) -> f64, n: usize, mean_bound: f64) {
+fn crate_case(name: &str, f: Objective, n: usize, mean_bound: f64) {
     let runs = repeat(f, &vec![0.1; n], 0.1, |seed| MinimizeOptions {
         seed,
         cmaes: CmaesOptions {
@@ -202,7 +173,7 @@ fn main() {
         PurecmaCase {
             name: "elli 3-D lambda 300, active",
             set: ParameterSet::PureCmaActive,
-            f: elli_purecma,
+            f: ellipsoid,
             x0: vec![1.0; 3],
             sigma0: 1.0,
             lambda: 300,
@@ -215,13 +186,17 @@ fn main() {
     }
 
     println!("\nPart 2: default parameters (tutorial 2016, active), x0 = 0.1, sigma0 = 0.1");
-    for (n, bound) in [(3, 700.0), (10, 2140.0), (30, 5730.0)] {
-        crate_case("sphere", sphere, n, bound);
-    }
-    for (n, bound) in [(3, 940.0), (10, 4500.0), (30, 29000.0)] {
-        crate_case("ellipsoid 1e6", elli_crate, n, bound);
-    }
-    for (n, bound) in [(3, 1320.0), (10, 6060.0)] {
-        crate_case("rosenbrock", rosenbrock, n, bound);
+    let crate_cases: [(&str, Objective, usize, f64); 8] = [
+        ("sphere", sphere, 3, 700.0),
+        ("sphere", sphere, 10, 2140.0),
+        ("sphere", sphere, 30, 5730.0),
+        ("ellipsoid 1e6", ellipsoid_cmaes_crate, 3, 940.0),
+        ("ellipsoid 1e6", ellipsoid_cmaes_crate, 10, 4500.0),
+        ("ellipsoid 1e6", ellipsoid_cmaes_crate, 30, 29000.0),
+        ("rosenbrock", rosenbrock, 3, 1320.0),
+        ("rosenbrock", rosenbrock, 10, 6060.0),
+    ];
+    for (name, f, n, bound) in crate_cases {
+        crate_case(name, f, n, bound);
     }
 }

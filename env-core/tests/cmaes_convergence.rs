@@ -5,25 +5,7 @@ use env_core::optimize::cmaes::{
     minimize, BoxBounds, CmaesOptions, IpopOptions, MinimizeOptions, Termination,
     TerminationOptions,
 };
-
-fn sphere(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum()
-}
-
-fn rosenbrock(x: &[f64]) -> f64 {
-    x.windows(2)
-        .map(|w| 100.0 * (w[0] * w[0] - w[1]).powi(2) + (w[0] - 1.0).powi(2))
-        .sum()
-}
-
-/// Σ 1e6^{i/(n−1)} x_i², condition 1e6.
-fn ellipsoid(x: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    x.iter()
-        .enumerate()
-        .map(|(i, v)| 1e6f64.powf(i as f64 / (n - 1.0)) * v * v)
-        .sum()
-}
+use env_core::optimize::test_functions::{ellipsoid, rosenbrock, sphere};
 
 fn target(ftarget: f64, seed: u64) -> MinimizeOptions {
     MinimizeOptions {

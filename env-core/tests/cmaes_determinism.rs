@@ -4,16 +4,9 @@ use env_core::optimize::cmaes::{
     minimize, CmaesOptions, CmaesState, IpopOptions, MinimizeOptions, MinimizeResult,
     StrategyParams, TerminationOptions,
 };
+use env_core::optimize::test_functions::rastrigin;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-
-fn rastrigin(x: &[f64]) -> f64 {
-    let tau = std::f64::consts::TAU;
-    10.0 * x.len() as f64
-        + x.iter()
-            .map(|v| v * v - 10.0 * (tau * v).cos())
-            .sum::<f64>()
-}
 
 fn options(seed: u64) -> MinimizeOptions {
     MinimizeOptions {

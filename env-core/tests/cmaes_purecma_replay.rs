@@ -11,6 +11,7 @@
 //! entries are the same list, i.e. the values after iteration 3. They are compared there only.
 
 use env_core::optimize::cmaes::{CmaesOptions, CmaesState, StrategyParams};
+use env_core::optimize::test_functions::rosenbrock;
 use nalgebra::{DMatrix, DVector};
 use serde_json::Value;
 
@@ -33,12 +34,6 @@ fn vector(v: &Value) -> Vec<f64> {
 
 fn matrix(v: &Value) -> Vec<Vec<f64>> {
     v.as_array().unwrap().iter().map(vector).collect()
-}
-
-fn rosenbrock(x: &[f64]) -> f64 {
-    x.windows(2)
-        .map(|w| 100.0 * (w[0] * w[0] - w[1]).powi(2) + (w[0] - 1.0).powi(2))
-        .sum()
 }
 
 fn max_abs_diff(a: impl IntoIterator<Item = f64>, b: impl IntoIterator<Item = f64>) -> f64 {

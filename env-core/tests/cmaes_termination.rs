@@ -3,6 +3,7 @@
 use env_core::optimize::cmaes::{
     CmaesOptions, CmaesState, ParameterSet, StrategyParams, Termination, TerminationOptions,
 };
+use env_core::optimize::test_functions::sphere;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -32,10 +33,6 @@ fn run(
         }
     }
     panic!("no criterion fired");
-}
-
-fn sphere(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum()
 }
 
 fn only_tol(set: impl FnOnce(&mut TerminationOptions)) -> TerminationOptions {

@@ -78,8 +78,9 @@ pub struct BestSolution {
 /// One generation of λ candidates from [`CmaesState::ask`]; the token that
 /// [`CmaesState::tell`] consumes.
 ///
-/// Tell it the f-values of [`candidates`](Generation::candidates) in the same order.
-#[derive(Clone, Debug)]
+/// Tell it the f-values of [`candidates`](Generation::candidates) in the same order. It is
+/// deliberately not `Clone`: `tell` takes it by value, so one generation is told once.
+#[derive(Debug)]
 pub struct Generation {
     iteration: usize,
     /// y_k = B D z_k, the steps in units of σ.
@@ -313,10 +314,18 @@ impl CmaesState {
         }
     }
 
-    /// Updates mean, paths, C and σ from the f-values of `generation` (to be minimised),
-    /// `fitness[k]` belonging to `generation.candidates()[k]` (metrics-spec §7.1 steps 2–9).
+    /// Updates mean, paths, C and σ from the f-values of `generation` (metrics-spec §7.1
+    /// steps 2–9).
     ///
-    /// Only the ranking of the f-values matters; NaN ranks last (see the module doc).
+    /// # Arguments
+    /// * `generation`: the token returned by the last [`ask`](CmaesState::ask), consumed.
+    /// * `fitness`: `fitness[k]` is f(`generation.candidates()[k]`), to be minimised.
+    ///
+    /// # Details
+    /// Only the ranking of the f-values matters: any strictly increasing transform of f gives
+    /// the same run. The sort is stable and NaN ranks last (see the module doc). The sections
+    /// below are sort, recombine, cumulate, adapt C, adapt σ and the lazy eigendecomposition,
+    /// each with its equation.
     ///
     /// # Errors
     /// [`CmaesError::StaleGeneration`] if the generation was sampled before the last `tell`,
@@ -505,7 +514,7 @@ impl CmaesState {
     pub fn eigenbasis(&self) -> &DMatrix<f64> {
         &self.eigen.b
     }
-    /// Coordinate-wise standard deviations σ√C_ii.
+    /// Coordinate-wise standard deviations σ√C_ii (of the genotype when bounds are set).
     pub fn stds(&self) -> Vec<f64> {
         self.c
             .diagonal()
