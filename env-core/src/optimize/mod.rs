@@ -4,5 +4,7 @@
 //! transform, IPOP restarts and a rayon-parallel [`cmaes::minimize`]. [`test_functions`]
 //! holds the usual benchmark objectives.
 
+#![deny(missing_docs)]
+
 pub mod cmaes;
 pub mod test_functions;
