@@ -407,7 +407,8 @@ impl CmaesState {
                 c.ger(cmu * wo, yi, yi, 1.0);
             }
         }
-        // Enforce symmetry (purecma averages C_ij and C_ji before each eigendecomposition).
+        // Enforce symmetry: `ger` rounds (αy_j)y_i and (αy_i)y_j separately. (purecma averages
+        // C_ij and C_ji before each eigendecomposition; doing it every time keeps C exact.)
         let c = (&c + c.transpose()) * 0.5;
 
         // --- Adapt σ.
