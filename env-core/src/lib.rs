@@ -13,6 +13,7 @@ pub mod contact;
 pub mod error;
 pub mod metrics;
 pub mod muscle;
+pub mod optimize;
 pub mod params;
 pub mod reflex;
 pub mod sim;
