@@ -9,7 +9,7 @@ use nalgebra::{SVector, Vector2};
 
 use crate::body::{coord, Kinematics, Leg, MatQ, Point, Skeleton, VecQ, NQ};
 use crate::contact::{ContactPoint, Ground};
-use crate::muscle::{contraction, joint_torques, leg_geometry};
+use crate::muscle::{contraction, joint_torques, leg_geometry, LegGeometry};
 use crate::params::{JointLimitParams, Model, ThighModel};
 
 /// Number of muscles (7 per leg).
@@ -106,6 +106,17 @@ impl Plant {
         }
     }
 
+    /// Soft-limit bounds (lower, upper) of a limited coordinate (spec §3.1).
+    pub(crate) fn limit_bounds(&self, c: usize) -> (Option<f64>, Option<f64>) {
+        let l = &self.model.limits;
+        match c {
+            coord::ANKLE_L | coord::ANKLE_R => (Some(l.ankle_low), Some(l.ankle_up)),
+            coord::KNEE_L | coord::KNEE_R => (None, Some(l.knee_up)),
+            coord::HIP_L | coord::HIP_R => (None, Some(l.hip_up)),
+            _ => (None, None),
+        }
+    }
+
     fn rigid_thighs(&self) -> bool {
         self.model.body.thigh == ThighModel::RigidThigh
     }
@@ -124,18 +135,44 @@ pub struct Evaluation {
     pub damping: VecQ,
     /// −∂force/∂q of the same laws (diagonal, clipped at 0).
     pub stiffness: VecQ,
+    /// The joint-limit part of `force`, `damping` and `stiffness` (the multirate scheme moves
+    /// the limits onto its fine clock).
+    pub limit: LimitTerms,
     /// Fibre velocities dl_ce/dt (m/s).
     pub lce_rate: [f64; NM],
     /// MTU forces (N).
     pub mtu_force: [f64; NM],
     /// MTU lengths (m).
     pub mtu_length: [f64; NM],
+    /// Muscle geometry per leg (lengths and lever arms).
+    pub geometry: [LegGeometry; 2],
     /// Ground forces on heel L, ball L, heel R, ball R (N).
     pub contact_force: [Vector2<f64>; 4],
 }
 
+/// Joint-limit torques and their implicit-solve coefficients, per generalised coordinate.
+#[derive(Clone, Debug, Default)]
+pub struct LimitTerms {
+    /// Limit torques (N m).
+    pub force: VecQ,
+    /// −∂torque/∂q̇.
+    pub damping: VecQ,
+    /// −∂torque/∂q.
+    pub stiffness: VecQ,
+}
+
+/// The coordinates that have soft limits (spec §3.1): ankle, knee, hip of each leg.
+pub const LIMITED: [usize; 6] = [
+    coord::ANKLE_L,
+    coord::KNEE_L,
+    coord::HIP_L,
+    coord::ANKLE_R,
+    coord::KNEE_R,
+    coord::HIP_R,
+];
+
 /// Soft-limit torque (spec §3.2) with its damping and stiffness for the implicit solve.
-fn limit_torque(
+pub(crate) fn limit_torque(
     phi: f64,
     rate: f64,
     low: Option<f64>,
@@ -187,6 +224,7 @@ impl Plant {
         let mut force = self.skeleton.gravity_minus_bias(&kin);
         let mut damping = VecQ::zeros();
         let mut stiffness = VecQ::zeros();
+        let mut limit = LimitTerms::default();
 
         // Contact (spec §2).
         let mut contact_force = [Vector2::zeros(); 4];
@@ -204,10 +242,10 @@ impl Plant {
         let mut lce_rate = [0.0; NM];
         let mut mtu_force = [0.0; NM];
         let mut mtu_length = [0.0; NM];
+        let geometry = Leg::BOTH.map(|leg| leg_geometry(&m.muscles, leg.joints().map(|j| q[j])));
         for leg in Leg::BOTH {
             let joints = leg.joints();
-            let angles = joints.map(|j| q[j]);
-            let geo = leg_geometry(&m.muscles, angles);
+            let geo = &geometry[leg.index()];
             let mut f = [0.0; 7];
             for (i, (fi, mtu)) in f.iter_mut().zip(&m.muscles.mtu).enumerate() {
                 let k = leg.index() * 7 + i;
@@ -219,16 +257,12 @@ impl Plant {
                 lce_rate[k] = rate;
             }
             let torque = if self.subsystems.muscles {
-                joint_torques(&geo, &f)
+                joint_torques(geo, &f)
             } else {
                 [0.0; 3]
             };
             let l = &m.limits;
-            let bounds = [
-                (Some(l.ankle_low), Some(l.ankle_up)),
-                (None, Some(l.knee_up)),
-                (None, Some(l.hip_up)),
-            ];
+            let bounds = joints.map(|c| self.limit_bounds(c));
             for (j, (&jq, (low, up))) in joints.iter().zip(bounds).enumerate() {
                 let (tl, d, s) = if self.subsystems.joint_limits {
                     limit_torque(q[jq], qd[jq], low, up, l)
@@ -238,6 +272,9 @@ impl Plant {
                 force[jq] += torque[j] + tl;
                 damping[jq] += d;
                 stiffness[jq] += s;
+                limit.force[jq] = tl;
+                limit.damping[jq] = d;
+                limit.stiffness[jq] = s;
             }
         }
 
@@ -259,9 +296,11 @@ impl Plant {
             force,
             damping,
             stiffness,
+            limit,
             lce_rate,
             mtu_force,
             mtu_length,
+            geometry,
             contact_force,
         }
     }

@@ -5,7 +5,7 @@
 //! ≈ 15 µs), and each touchdown has stick-slip cycles on a 10-60 µs scale that shape the gait.
 //! A single explicit rate must resolve them everywhere; linearising the contact kills them.
 //!
-//! [`Scheme::Multirate`] splits the rates instead: the skeleton and muscles advance with a macro
+//! [`Scheme::Multirate`] (experimental) splits the rates instead: the skeleton and muscles advance with a macro
 //! step H (semi-implicit Euler, joint limits and sheets implicit, fibres linearly implicit), and
 //! the four contact points advance inside it on a fine clock h = H/n in *contact space*: their
 //! velocities respond to the nonlinear ground law through the inverse inertia `W = J A⁻¹ Jᵀ`
@@ -17,8 +17,8 @@ use nalgebra::{SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::dynamics::{
-    activation_rate, derivative, locked_coordinates, q_of, qd_of, Evaluation, LockedSolver, Plant,
-    StateVec, ACT, LCE, NM, QD,
+    activation_rate, derivative, limit_torque, locked_coordinates, q_of, qd_of, Evaluation,
+    LockedSolver, Plant, StateVec, ACT, LCE, LIMITED, NM, QD,
 };
 use crate::body::{Point, VecQ, NQ};
 use crate::contact::{ContactPoint, FrictionTrigger, Ground};
@@ -35,8 +35,12 @@ pub enum Scheme {
     SemiImplicitEuler,
     /// Classical fourth-order Runge-Kutta, every force explicit: the reference oracle at ≤ 10 µs.
     Rk4,
-    /// Multirate: semi-implicit macro step for the skeleton and muscles, `substeps` contact-space
-    /// substeps per macro step for the ground contact (see the module doc).
+    /// EXPERIMENTAL, not faithful yet: semi-implicit macro step for the skeleton, contact points
+    /// and joint limits on `substeps` fast substeps (see the module doc). Measured against the
+    /// reference (20 s, window 10-20 s): at 100 µs / 5 substeps 1.346 m/s (−1.8 %), 0.793 m
+    /// (+3.4 %), 1.210 s (+4 %) at ~12x real time; at 40 µs / 2 it walks 1.474 m/s (+7.5 %);
+    /// from 250 µs it falls. Identical to `SemiImplicitEuler` with one substep. Something besides
+    /// contact, limits and fibres still needs the fine clock; see the issue notes.
     Multirate {
         /// Contact substeps per macro step.
         substeps: u32,
@@ -134,8 +138,9 @@ fn semi_implicit_euler(
     Some(y)
 }
 
-/// Contact-space quantities are stacked per point: rows 2k, 2k+1 are point k's (x, y).
-type Stack = SVector<f64, 8>;
+/// Fast-space rows: 2 per contact point (x, y), then one per limited joint coordinate.
+const NF: usize = 8 + 6;
+type Fast = SVector<f64, NF>;
 
 fn multirate(
     plant: &Plant,
@@ -146,40 +151,76 @@ fn multirate(
     inputs: &mut StepInputs,
 ) -> Option<StateVec> {
     let g = &plant.model.ground;
-    let qd = qd_of(x);
-    let (solver, correction) = implicit_operator(plant, h, ev, &qd)?;
+    let limits = &plant.model.limits;
+    let (q, qd) = (q_of(x), qd_of(x));
 
-    // Macro step without contact: the free velocity change.
-    let mut contact_free = ev.force;
+    // The slow part: everything but contact and joint limits, with the sheets implicit.
+    let mut slow = ev.clone();
+    slow.force -= ev.limit.force;
+    slow.damping -= ev.limit.damping;
+    slow.stiffness -= ev.limit.stiffness;
     for (k, p) in Point::CONTACTS.iter().enumerate() {
-        contact_free -= ev.kin.jac(*p).transpose() * ev.contact_force[k];
+        slow.force -= ev.kin.jac(*p).transpose() * ev.contact_force[k];
     }
-    let dv_free = solver.solve(h * contact_free + correction);
+    let (solver, correction) = implicit_operator(plant, h, &slow, &qd)?;
+    let mut dv_free = solver.solve(h * slow.force + correction);
+    let mut y = *x;
+    // Predict the end posture with every force at its start value (contact and limits too) for
+    // the MTU length path of the muscle substeps.
+    let (full, full_correction) = implicit_operator(plant, h, ev, &qd)?;
+    let q_pred = q + h * (qd + full.solve(h * ev.force + full_correction));
+    let mean_force_change = muscles_substepped(
+        plant,
+        h,
+        substeps,
+        x,
+        &q_pred,
+        ev,
+        inputs.stimulation,
+        &mut y,
+    );
+    if plant.subsystems.muscles {
+        dv_free += solver.solve(h * muscle_generalised_force(ev, &mean_force_change));
+    }
 
-    // Points that can touch the ground within this step.
-    let active: [bool; 4] = core::array::from_fn(|k| {
+    // The fast rows that can act within this step: contact points near the ground, joints near
+    // a limit.
+    let contact_active: [bool; 4] = core::array::from_fn(|k| {
         let p = ev.kin.pos(Point::CONTACTS[k]);
         let v = ev.kin.vel(Point::CONTACTS[k]);
         let clearance = p.y - inputs.ground.height(p.x);
-        inputs.contacts[k].in_contact || clearance <= 2.0 * (-v.y).max(0.0) * h + 1e-3
+        plant.subsystems.contact
+            && (inputs.contacts[k].in_contact || clearance <= 2.0 * (-v.y).max(0.0) * h + 1e-3)
     });
-    let mut jc = SMatrix::<f64, 8, NQ>::zeros();
-    for k in (0..4).filter(|k| active[*k]) {
-        jc.fixed_rows_mut::<2>(2 * k)
+    let limit_active: [bool; 6] = core::array::from_fn(|i| {
+        let c = LIMITED[i];
+        let (low, up) = plant.limit_bounds(c);
+        let reach = 2.0 * qd[c].abs() * h + 1e-3;
+        plant.subsystems.joint_limits
+            && (low.is_some_and(|lo| q[c] < lo + reach) || up.is_some_and(|u| q[c] > u - reach))
+    });
+    let mut gm = SMatrix::<f64, NF, NQ>::zeros();
+    for k in (0..4).filter(|k| contact_active[*k]) {
+        gm.fixed_rows_mut::<2>(2 * k)
             .copy_from(ev.kin.jac(Point::CONTACTS[k]));
     }
-    let response = solver.solve_columns(jc.transpose()); // A⁻¹ Jᵀ (11 × 8)
-    let w = jc * response; // contact-space inverse inertia (8 × 8)
+    for i in (0..6).filter(|i| limit_active[*i]) {
+        gm[(8 + i, LIMITED[i])] = 1.0;
+    }
+    let response = solver.solve_columns(gm.transpose()); // A⁻¹ Gᵀ
+    let w = gm * response; // fast-space inverse inertia
 
-    // Contact substeps (semi-implicit Euler in contact space, events at substep boundaries).
+    // Fast substeps (semi-implicit Euler in fast space, events at substep boundaries).
     let hs = h / f64::from(substeps);
     let mut pos: [Vector2<f64>; 4] = Point::CONTACTS.map(|p| ev.kin.pos(p));
     let mut vel: [Vector2<f64>; 4] = Point::CONTACTS.map(|p| ev.kin.vel(p));
-    let free_kick = jc * dv_free;
-    let (mut impulse, mut position_impulse) = (Stack::zeros(), Stack::zeros());
+    let mut angle: [f64; 6] = LIMITED.map(|c| q[c]);
+    let mut rate: [f64; 6] = LIMITED.map(|c| qd[c]);
+    let free_kick = gm * dv_free;
+    let (mut impulse, mut position_impulse) = (Fast::zeros(), Fast::zeros());
     for j in 0..substeps {
-        let mut f = Stack::zeros();
-        for k in (0..4).filter(|k| active[*k]) {
+        let mut f = Fast::zeros();
+        for k in (0..4).filter(|k| contact_active[*k]) {
             // At j = 0 the walker has just updated the contact states at this very state.
             if j > 0 {
                 inputs.contacts[k].update(g, inputs.ground, inputs.trigger, pos[k], vel[k]);
@@ -188,49 +229,92 @@ fn multirate(
             f[2 * k] = fk.x;
             f[2 * k + 1] = fk.y;
         }
+        for i in (0..6).filter(|i| limit_active[*i]) {
+            let (low, up) = plant.limit_bounds(LIMITED[i]);
+            f[8 + i] = limit_torque(angle[i], rate[i], low, up, limits).0;
+        }
         impulse += hs * f;
         position_impulse += (hs * (h - f64::from(j) * hs)) * f;
-        let mut dv = hs * (w * f);
+        let mut du = hs * (w * f);
         if j == 0 {
-            dv += free_kick;
+            du += free_kick;
         }
-        for k in (0..4).filter(|k| active[*k]) {
-            vel[k] += Vector2::new(dv[2 * k], dv[2 * k + 1]);
+        for k in (0..4).filter(|k| contact_active[*k]) {
+            // J̇q̇: the point accelerates with the posture even at constant q̇ (the macro step
+            // sees the same change through J(q') at its end).
+            vel[k] += Vector2::new(du[2 * k], du[2 * k + 1])
+                + hs * ev.kin.bias[Point::CONTACTS[k] as usize];
             pos[k] += hs * vel[k];
+        }
+        for i in (0..6).filter(|i| limit_active[*i]) {
+            rate[i] += du[8 + i];
+            angle[i] += hs * rate[i];
         }
     }
 
-    // Macro update with the exact contact impulses: J·Δq reproduces the substep path.
+    // Macro update with the exact fast impulses: G·Δq reproduces the substep path.
     let v_free = qd + dv_free;
-    let mut y = *x;
     y.fixed_rows_mut::<NQ>(QD)
         .copy_from(&(v_free + response * impulse));
     y.fixed_rows_mut::<NQ>(0)
-        .copy_from(&(q_of(x) + h * v_free + response * position_impulse));
-    muscles_linearly_implicit(plant, h, x, ev, inputs.stimulation, &mut y);
+        .copy_from(&(q + h * v_free + response * position_impulse));
     Some(y)
 }
 
-/// Activation by forward Euler (τ = 10 ms ≫ H); fibre lengths by one linearly implicit Euler
-/// step, `l' = l + h·v/(1 − h·∂v/∂l)`, because at low activation the fibre's own time constant
-/// drops below a millisecond (spec §7.3).
-fn muscles_linearly_implicit(
+/// Generalised force of per-muscle force changes `df` at the geometry of the evaluation.
+fn muscle_generalised_force(ev: &Evaluation, df: &[f64; NM]) -> VecQ {
+    let mut f = VecQ::zeros();
+    for leg in crate::body::Leg::BOTH {
+        let i = leg.index();
+        let dfl: [f64; 7] = core::array::from_fn(|m| df[i * 7 + m]);
+        let torque = crate::muscle::joint_torques(&ev.geometry[i], &dfl);
+        for (c, t) in leg.joints().iter().zip(torque) {
+            f[*c] += t;
+        }
+    }
+    f
+}
+
+/// Muscles on the fine clock: activation and fibre length by forward Euler over `substeps`
+/// substeps, with the MTU length moving linearly from its value at the start of the step to its
+/// value at the predicted end posture `q_end`. Writes the new activations and fibre lengths into
+/// `y` and returns the mean tendon force over the step minus the force at its start (N).
+///
+/// The fibres must not be stepped implicitly: on the steep eccentric branch of the inverse
+/// force-velocity law (f_v just below N, spec §5.3) the linearisation overstates the stiffness
+/// by two orders of magnitude and holds the fibre back, which walked 4 % fast at 20 µs.
+#[allow(clippy::too_many_arguments)]
+fn muscles_substepped(
     plant: &Plant,
     h: f64,
+    substeps: u32,
     x: &StateVec,
+    q_end: &VecQ,
     ev: &Evaluation,
     stim: &[f64; NM],
     y: &mut StateVec,
-) {
+) -> [f64; NM] {
     let mp = &plant.model.muscles;
     let act = activation_rate(plant, x, stim);
+    let end_length: [[f64; 7]; 2] = crate::body::Leg::BOTH
+        .map(|leg| crate::muscle::leg_geometry(mp, leg.joints().map(|j| q_end[j])).length);
+    let hs = h / f64::from(substeps);
+    let mut change = [0.0; NM];
     for k in 0..NM {
         let mtu = &mp.mtu[k % 7];
-        let (a, l) = (x[ACT + k], x[LCE + k]);
-        let dl = 1e-7 * mtu.l_opt;
-        let v = ev.lce_rate[k];
-        let slope = (contraction(mp, mtu, a, l + dl, ev.mtu_length[k]).1 - v) / dl;
-        y[ACT + k] = a + h * act[k];
-        y[LCE + k] = l + h * v / (1.0 - h * slope.min(0.0));
+        let (a0, l0) = (x[ACT + k], x[LCE + k]);
+        let (m0, m1) = (ev.mtu_length[k], end_length[k / 7][k % 7]);
+        let (mut l, mut force_sum) = (l0, ev.mtu_force[k]);
+        l += hs * ev.lce_rate[k];
+        for j in 1..substeps {
+            let s = f64::from(j) / f64::from(substeps);
+            let (f, v) = contraction(mp, mtu, a0 + s * h * act[k], l, m0 + s * (m1 - m0));
+            force_sum += f;
+            l += hs * v;
+        }
+        y[ACT + k] = a0 + h * act[k];
+        y[LCE + k] = l;
+        change[k] = force_sum / f64::from(substeps) - ev.mtu_force[k];
     }
+    change
 }
