@@ -364,13 +364,24 @@ impl Skeleton {
     }
 
     /// Joint-space mass matrix `M = Σ_b m_b J_bᵀ J_b + I_b a_bᵀ a_b` (symmetric positive definite).
+    ///
+    /// Accumulated on the upper triangle only and mirrored: this is the hottest loop of a step.
     pub fn mass_matrix(&self, kin: &Kinematics) -> MatQ {
         let mut m = MatQ::zeros();
         for b in 0..N_BODIES {
-            let j = &kin.jac[b];
-            m += self.mass[b] * (j.transpose() * j);
-            let a = VecQ::from_row_slice(&self.angle_rows[self.body_angle[b] as usize]);
-            m += self.inertia[b] * (a * a.transpose());
+            let (j, mass, inertia) = (&kin.jac[b], self.mass[b], self.inertia[b]);
+            let a = &self.angle_rows[self.body_angle[b] as usize];
+            for c in 0..NQ {
+                let (jx, jy, ac) = (mass * j[(0, c)], mass * j[(1, c)], inertia * a[c]);
+                for r in 0..=c {
+                    m[(r, c)] += jx * j[(0, r)] + jy * j[(1, r)] + ac * a[r];
+                }
+            }
+        }
+        for c in 0..NQ {
+            for r in 0..c {
+                m[(c, r)] = m[(r, c)];
+            }
         }
         m
     }

@@ -307,8 +307,15 @@ impl Plant {
 
     /// Load signal per leg before filtering (m of sheet compression): the sheet coordinate, or for
     /// rigid thighs the constraint force on the locked coordinate over k_p (spec §6.3).
-    pub fn load_signal(&self, x: &StateVec, ev: &Evaluation, qdd: &VecQ) -> [f64; 2] {
-        Leg::BOTH.map(|leg| {
+    /// The accelerations (one more factorisation) are needed only for rigid thighs; `None` if
+    /// the mass matrix is not positive definite there.
+    pub fn load_signal(&self, x: &StateVec, ev: &Evaluation) -> Option<[f64; 2]> {
+        let qdd = if self.rigid_thighs() {
+            accelerations(self, ev)?
+        } else {
+            VecQ::zeros()
+        };
+        Some(Leg::BOTH.map(|leg| {
             let sc = leg.sheet();
             if self.rigid_thighs() {
                 let inertial: f64 = (0..NQ).map(|j| ev.mass[(sc, j)] * qdd[j]).sum();
@@ -318,7 +325,7 @@ impl Plant {
             } else {
                 x[sc]
             }
-        })
+        }))
     }
 }
 

@@ -13,7 +13,7 @@ pub mod trajectory;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use crate::body::{initial_coordinates, Kinematics, Leg, Point, VecQ};
+use crate::body::{initial_coordinates, Kinematics, Leg, Point};
 use crate::contact::{ContactPoint, FrictionTrigger, Ground};
 use crate::error::ModelError;
 use crate::muscle::leg_geometry;
@@ -403,11 +403,7 @@ impl Walker {
         let ev = self
             .plant
             .evaluate_with(kin, &x, &self.state.ground, &self.state.contacts);
-        let qdd =
-            dynamics::accelerations(&self.plant, &ev).ok_or_else(|| FallReason::Diverged {
-                what: "mass matrix not positive definite".into(),
-            })?;
-        let sensors = self.sensors(&ev, &qdd);
+        let sensors = self.sensors(&ev)?;
         let c = &self.plant.model.controller;
         let stim = self
             .state
@@ -564,10 +560,15 @@ impl Walker {
         ]
     }
 
-    fn sensors(&self, ev: &Evaluation, qdd: &VecQ) -> Sensors {
+    fn sensors(&self, ev: &Evaluation) -> Result<Sensors, FallReason> {
         let x = &self.state.x;
         let qd = dynamics::qd_of(x);
-        let load = self.plant.load_signal(x, ev, qdd);
+        let load = self
+            .plant
+            .load_signal(x, ev)
+            .ok_or_else(|| FallReason::Diverged {
+                what: "mass matrix not positive definite".into(),
+            })?;
         let contact = self.leg_contacts();
         let legs = Leg::BOTH.map(|leg| {
             let i = leg.index();
@@ -582,10 +583,10 @@ impl Walker {
                 load: load[i],
             }
         });
-        Sensors {
+        Ok(Sensors {
             legs,
             trunk: ev.kin.trunk_pitch(),
-        }
+        })
     }
 }
 
