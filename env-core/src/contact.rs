@@ -208,6 +208,16 @@ mod tests {
         GroundParams::default()
     }
 
+    /// One discrete update of `c` on flat ground with default constants.
+    fn at(
+        c: &mut ContactPoint,
+        trigger: FrictionTrigger,
+        p: Vector2<f64>,
+        v: Vector2<f64>,
+    ) -> ContactEvent {
+        c.update(&g(), &Ground::FLAT, trigger, p, v)
+    }
+
     #[test]
     fn vertical_force_is_spring_when_still_and_zero_when_rising_fast() {
         let g = g();
@@ -219,11 +229,9 @@ mod tests {
 
     #[test]
     fn touchdown_enters_stick_at_the_touchdown_x() {
-        let g = g();
         let mut c = ContactPoint::default();
-        let ev = c.update(
-            &g,
-            &Ground::FLAT,
+        let ev = at(
+            &mut c,
             FrictionTrigger::Edge,
             Vector2::new(0.3, -1e-4),
             Vector2::new(0.0, -0.1),
@@ -244,16 +252,14 @@ mod tests {
             (1.01 * dx_star, Friction::Slide),
         ] {
             let mut c = ContactPoint::default();
-            c.update(
-                &g,
-                &Ground::FLAT,
+            at(
+                &mut c,
                 FrictionTrigger::Edge,
                 Vector2::new(0.0, -pen),
                 Vector2::zeros(),
             );
-            c.update(
-                &g,
-                &Ground::FLAT,
+            at(
+                &mut c,
                 FrictionTrigger::Edge,
                 Vector2::new(dx, -pen),
                 Vector2::zeros(),
@@ -264,36 +270,31 @@ mod tests {
 
     #[test]
     fn slide_switches_to_stick_below_v_limit_on_a_rising_edge() {
-        let g = g();
         let pen = 0.005;
         let mut c = ContactPoint::default();
-        c.update(
-            &g,
-            &Ground::FLAT,
+        at(
+            &mut c,
             FrictionTrigger::Edge,
             Vector2::new(0.0, -pen),
             Vector2::new(1.0, 0.0),
         );
         // Far past the anchor: slides.
-        c.update(
-            &g,
-            &Ground::FLAT,
+        at(
+            &mut c,
             FrictionTrigger::Edge,
             Vector2::new(0.1, -pen),
             Vector2::new(1.0, 0.0),
         );
         assert_eq!(c.mode, Friction::Slide);
-        c.update(
-            &g,
-            &Ground::FLAT,
+        at(
+            &mut c,
             FrictionTrigger::Edge,
             Vector2::new(0.11, -pen),
             Vector2::new(0.011, 0.0),
         );
         assert_eq!(c.mode, Friction::Slide, "0.011 m/s is above v_limit");
-        c.update(
-            &g,
-            &Ground::FLAT,
+        at(
+            &mut c,
             FrictionTrigger::Edge,
             Vector2::new(0.12, -pen),
             Vector2::new(0.009, 0.0),
@@ -303,7 +304,6 @@ mod tests {
 
     #[test]
     fn edge_trigger_keeps_a_slow_slip_sliding_but_level_does_not() {
-        let g = g();
         let pen = 0.005;
         for (trigger, expect) in [
             (FrictionTrigger::Edge, Friction::Slide),
@@ -311,10 +311,10 @@ mod tests {
         ] {
             let mut c = ContactPoint::default();
             let slow = Vector2::new(0.001, 0.0);
-            c.update(&g, &Ground::FLAT, trigger, Vector2::new(0.0, -pen), slow);
-            c.update(&g, &Ground::FLAT, trigger, Vector2::new(0.1, -pen), slow); // slips while slow
+            at(&mut c, trigger, Vector2::new(0.0, -pen), slow);
+            at(&mut c, trigger, Vector2::new(0.1, -pen), slow); // slips while slow
             assert_eq!(c.mode, Friction::Slide);
-            c.update(&g, &Ground::FLAT, trigger, Vector2::new(0.1, -pen), slow);
+            at(&mut c, trigger, Vector2::new(0.1, -pen), slow);
             assert_eq!(c.mode, expect, "{trigger:?}");
         }
     }
