@@ -216,7 +216,7 @@ fn multirate(
     let mut vel: [Vector2<f64>; 4] = Point::CONTACTS.map(|p| ev.kin.vel(p));
     let mut angle: [f64; 6] = LIMITED.map(|c| q[c]);
     let mut rate: [f64; 6] = LIMITED.map(|c| qd[c]);
-    let free_kick = gm * dv_free;
+    let kick_per_substep = (gm * dv_free) / f64::from(substeps);
     let (mut impulse, mut position_impulse) = (Fast::zeros(), Fast::zeros());
     for j in 0..substeps {
         let mut f = Fast::zeros();
@@ -235,10 +235,9 @@ fn multirate(
         }
         impulse += hs * f;
         position_impulse += (hs * (h - f64::from(j) * hs)) * f;
-        let mut du = hs * (w * f);
-        if j == 0 {
-            du += free_kick;
-        }
+        // The slow forces act over the whole step, as they do in continuous time: a kick at the
+        // start would swing the contact velocity by ~1 cm/s against a law with v_max = 3 cm/s.
+        let du = hs * (w * f) + kick_per_substep;
         for k in (0..4).filter(|k| contact_active[*k]) {
             // J̇q̇: the point accelerates with the posture even at constant q̇ (the macro step
             // sees the same change through J(q') at its end).
@@ -253,11 +252,14 @@ fn multirate(
     }
 
     // Macro update with the exact fast impulses: G·Δq reproduces the substep path.
-    let v_free = qd + dv_free;
+    // With the slow velocity change spread evenly over n substeps, the positions see a fraction
+    // (n + 1)/(2n) of it (1 for n = 1: semi-implicit Euler).
+    let n = f64::from(substeps);
     y.fixed_rows_mut::<NQ>(QD)
-        .copy_from(&(v_free + response * impulse));
-    y.fixed_rows_mut::<NQ>(0)
-        .copy_from(&(q + h * v_free + response * position_impulse));
+        .copy_from(&(qd + dv_free + response * impulse));
+    y.fixed_rows_mut::<NQ>(0).copy_from(
+        &(q + h * qd + (h * (n + 1.0) / (2.0 * n)) * dv_free + response * position_impulse),
+    );
     Some(y)
 }
 
