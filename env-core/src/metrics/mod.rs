@@ -12,6 +12,9 @@
 //! | [`collision`] | total GRF, CoM velocity → collision, force and velocity angles, collision fraction | §3 |
 //! | [`stability`] | CoM position and velocity, foot points, heel strikes → margin of stability, steadiness | §4 |
 //! | [`spatiotemporal`] | events, positions, GRF, velocity → speed, step length, stride time, cadence, mechanical CoT | §3.2, §8 |
+//! | [`gait`] | a recorded [`Trajectory`](crate::sim::Trajectory) + model → all of the above per stride and over the steady window | §1–§4, §8 |
+//! | [`observer`] | model + options + callbacks → a walk reporting each stride's metrics as it completes | design.md |
+//! | [`stepdown`] | model + options → one walk per drop height, the largest height recovered | §6 |
 //!
 //! Every choice that metrics-spec marks **UNVERIFIED** is a named option whose default is the
 //! spec's, and its documentation says so. Bad input never panics: it gives a [`MetricsError`]
@@ -21,14 +24,20 @@ mod checks;
 pub mod collision;
 mod error;
 pub mod events;
+pub mod gait;
 pub mod ip;
 mod lad;
+pub mod observer;
 pub mod spatiotemporal;
 pub mod stability;
+pub mod stepdown;
 
 pub use collision::*;
 pub use error::MetricsError;
 pub use events::*;
+pub use gait::{analyze, body_weight, gait_events, AnalysisOptions, GaitMetrics, StrideMetrics};
 pub use ip::*;
+pub use observer::{simulate_with_metrics, Episode, MetricsObserver};
 pub use spatiotemporal::*;
 pub use stability::*;
+pub use stepdown::{stepdown, StepDownOptions, StepDownReport, StepDownTrial};

@@ -1,0 +1,204 @@
+//! Step-down robustness protocol: model + options → one walk per drop height h = 1, 2, … cm, each
+//! with the ground lowered by h beyond an edge placed at a fixed gait event after steady walking
+//! → which heights the walker recovered from, and the largest before the first failure.
+//! Metrics-spec §6 (Haeufle et al. 2018; Schreff et al. 2022: the reflex model recovers 3 cm).
+//!
+//! Trials are independent walks and run in parallel (rayon); results come back in height order
+//! and each trial is deterministic, so the report does not depend on the thread count.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::body::Leg;
+use crate::error::ModelError;
+use crate::sim::{FallReason, StepDownAt, Terrain};
+use crate::{Model, SimOptions, Status, Walker};
+
+/// Options of the protocol (metrics-spec §6).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StepDownOptions {
+    /// Largest drop tried (m, positive = down); default 0.10.
+    pub max_height: f64,
+    /// Height increment (m); default 0.01 **\[paper\]**.
+    pub increment: f64,
+    /// The edge is placed at `leg`'s first touchdown after this time (s); default 10 s, when the
+    /// default gait has long been steady (model-spec §13; metrics-spec §6 step 2).
+    pub drop_after_s: f64,
+    /// The leg whose touchdown places the edge; the other leg meets the drop (default left).
+    pub leg: Leg,
+    /// Gap between that foot's toe and the edge (m); default 0.05.
+    pub margin: f64,
+    /// Walking time after the edge is placed that counts as recovered (s); default 10 s
+    /// (**UNVERIFIED**: the walk-on criterion, metrics-spec §6 step 3).
+    pub walk_on_s: f64,
+}
+
+impl Default for StepDownOptions {
+    fn default() -> Self {
+        Self {
+            max_height: 0.10,
+            increment: 0.01,
+            drop_after_s: 10.0,
+            leg: Leg::Left,
+            margin: 0.05,
+            walk_on_s: 10.0,
+        }
+    }
+}
+
+impl StepDownOptions {
+    /// The heights tried: `increment`, 2·`increment`, … up to `max_height` (m).
+    pub fn heights(&self) -> Result<Vec<f64>, ModelError> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ModelError::Options(format!(
+                    "step-down {name} = {v} must be positive and finite"
+                )))
+            }
+        };
+        positive("max_height", self.max_height)?;
+        positive("increment", self.increment)?;
+        positive("walk_on_s", self.walk_on_s)?;
+        if !(self.drop_after_s.is_finite() && self.drop_after_s >= 0.0) {
+            return Err(ModelError::Options(format!(
+                "step-down drop_after_s = {} must be finite and >= 0",
+                self.drop_after_s
+            )));
+        }
+        let n = (self.max_height / self.increment + 1e-9).floor() as usize;
+        if n == 0 || n > 1000 {
+            return Err(ModelError::Options(format!(
+                "step-down max_height = {} with increment = {} gives {n} trials (1 to 1000)",
+                self.max_height, self.increment
+            )));
+        }
+        Ok((1..=n).map(|k| k as f64 * self.increment).collect())
+    }
+}
+
+/// One drop height's walk.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepDownTrial {
+    /// Drop height (m, positive = down).
+    pub height_m: f64,
+    /// No fall for `walk_on_s` after the edge was placed.
+    pub recovered: bool,
+    /// When the edge was placed (s); `None` if the walker fell before.
+    pub edge_time_s: Option<f64>,
+    /// Why the walk stopped, if it did.
+    pub fall_reason: Option<FallReason>,
+    /// Simulated time at the end of the walk (s).
+    pub sim_seconds: f64,
+}
+
+/// The outcome of the protocol (`vpp stepdown --json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepDownReport {
+    /// The largest height recovered before the first failure (m); 0 when the first fails.
+    pub max_recovered_m: f64,
+    /// The smallest height that was not recovered (m), if any.
+    pub first_failure_m: Option<f64>,
+    /// Heights above the first failure that were recovered anyway: the result need not be
+    /// monotonic (metrics-spec §6 step 4).
+    pub recovered_above_failure_m: Vec<f64>,
+    /// Every trial, in height order.
+    pub trials: Vec<StepDownTrial>,
+    /// The options used.
+    pub options: StepDownOptions,
+    /// Wall-clock time of the protocol (s).
+    pub wall_seconds: f64,
+}
+
+/// Runs the step-down protocol of metrics-spec §6 for `model` with `sim` (whose terrain is
+/// replaced; nothing is recorded). All heights up to `max_height` are tried, in parallel.
+pub fn stepdown(
+    model: &Model,
+    sim: &SimOptions,
+    options: &StepDownOptions,
+) -> Result<StepDownReport, ModelError> {
+    let started = std::time::Instant::now();
+    let heights = options.heights()?;
+    // Build one walker up front so bad parameters fail once, not per thread.
+    Walker::new(model.clone(), sim.clone())?;
+    let trials = heights
+        .par_iter()
+        .map(|&h| trial(model, sim, options, h))
+        .collect::<Result<Vec<_>, _>>()?;
+    let first_failure = trials.iter().position(|t| !t.recovered);
+    let max_recovered = match first_failure {
+        Some(0) => 0.0,
+        Some(k) => trials[k - 1].height_m,
+        None => trials.last().map_or(0.0, |t| t.height_m),
+    };
+    let above = first_failure.map_or(Vec::new(), |k| {
+        trials[k..]
+            .iter()
+            .filter(|t| t.recovered)
+            .map(|t| t.height_m)
+            .collect()
+    });
+    Ok(StepDownReport {
+        max_recovered_m: max_recovered,
+        first_failure_m: first_failure.map(|k| trials[k].height_m),
+        recovered_above_failure_m: above,
+        trials,
+        options: *options,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Longest wait for the edge-placing touchdown after `drop_after_s` (s): a walker that takes no
+/// step for this long has stopped walking.
+const EDGE_WAIT_S: f64 = 5.0;
+
+/// One walk with a drop of `height` (metrics-spec §6 step 3).
+fn trial(
+    model: &Model,
+    sim: &SimOptions,
+    options: &StepDownOptions,
+    height: f64,
+) -> Result<StepDownTrial, ModelError> {
+    let sim = SimOptions {
+        record_interval: None,
+        terrain: Terrain::StepDown {
+            height,
+            at: StepDownAt::TouchdownAfter {
+                time: options.drop_after_s,
+                leg: options.leg,
+                margin: options.margin,
+            },
+        },
+        ..sim.clone()
+    };
+    let mut walker = Walker::new(model.clone(), sim)?;
+    walker.advance(options.drop_after_s);
+    let give_up = options.drop_after_s + EDGE_WAIT_S;
+    while walker.state().ground.edge_x.is_none()
+        && *walker.status() == Status::Running
+        && walker.state().time < give_up
+    {
+        walker.advance(0.01);
+    }
+    let edge_time = walker
+        .state()
+        .ground
+        .edge_x
+        .map(|_| walker.state().time);
+    if let Some(t) = edge_time {
+        walker.advance(t + options.walk_on_s - walker.state().time);
+    }
+    let fall_reason = match walker.status() {
+        Status::Running => None,
+        Status::Stopped(r) => Some(r.clone()),
+    };
+    Ok(StepDownTrial {
+        height_m: height,
+        recovered: edge_time.is_some() && fall_reason.is_none(),
+        edge_time_s: edge_time,
+        fall_reason,
+        sim_seconds: walker.state().time,
+    })
+}
