@@ -4,7 +4,7 @@
 use std::sync::OnceLock;
 
 use env_core::metrics::{
-    analyze, gait_events, simulate_with_metrics, stepdown, AnalysisOptions, Episode, Foot,
+    analyze, gait::DEFAULT_SKIP_SECONDS, gait_events, simulate_with_metrics, stepdown, AnalysisOptions, Episode, Foot,
     GaitMetrics, MetricsObserver, StepDownOptions, StrideMetrics,
 };
 use env_core::{Model, SimOptions, Trajectory, Walker};
@@ -30,8 +30,13 @@ fn default_metrics() -> &'static GaitMetrics {
 #[test]
 fn default_gait_heel_strikes_alternate_and_each_stance_has_one_touchdown_and_one_liftoff() {
     let e = gait_events(default_walk(), &Model::default(), &AnalysisOptions::default()).unwrap();
-    let hs = e.heel_strikes();
-    assert!(hs.len() >= 30, "{} heel strikes in 20 s", hs.len());
+    // The first right touchdown from the initial conditions (t ≈ 1.44 s) bounces three times
+    // across the 5 % threshold; that is the aperiodic start the analysis skips (model-spec
+    // §13). From the window start on, every check below holds.
+    let skip = DEFAULT_SKIP_SECONDS;
+    let time = &default_walk().time;
+    let hs: Vec<_> = e.heel_strikes().iter().filter(|h| h.time >= skip).collect();
+    assert!(hs.len() >= 24, "{} heel strikes in 15 s", hs.len());
     for w in hs.windows(2) {
         assert_ne!(w[0].foot, w[1].foot, "two heel strikes in a row: {w:?}");
     }
@@ -39,21 +44,25 @@ fn default_gait_heel_strikes_alternate_and_each_stance_has_one_touchdown_and_one
     // touchdown; every contact but a last one still on at the end ends with a lift-off. Each
     // foot's touchdowns and lift-offs interleave strictly: one of each per stance.
     for foot in [Foot::Left, Foot::Right] {
-        let contacts: Vec<_> = e.contacts.iter().filter(|c| c.foot == foot).collect();
+        let contacts: Vec<_> = e
+            .contacts
+            .iter()
+            .filter(|c| c.foot == foot && time[c.first] >= skip)
+            .collect();
         for (k, c) in contacts.iter().enumerate() {
-            assert!(c.touchdown_observed || k == 0, "{c:?}");
+            assert!(c.touchdown_observed, "{c:?}");
             assert!(c.liftoff_observed || k + 1 == contacts.len(), "{c:?}");
             assert!(c.first < c.last, "{c:?}");
         }
         let mut marks: Vec<(usize, bool)> = e
             .touchdowns
             .iter()
-            .filter(|t| t.foot == foot)
+            .filter(|t| t.foot == foot && t.time >= skip)
             .map(|t| (t.index, true))
             .chain(
                 e.liftoffs
                     .iter()
-                    .filter(|t| t.foot == foot)
+                    .filter(|t| t.foot == foot && t.time >= skip)
                     .map(|t| (t.index, false)),
             )
             .collect();
@@ -63,7 +72,9 @@ fn default_gait_heel_strikes_alternate_and_each_stance_has_one_touchdown_and_one
         }
     }
     // Single support alternates between the feet.
-    for w in e.single_support.windows(2) {
+    let single: Vec<_> = e.single_support.iter().filter(|w| w.start_time >= skip).collect();
+    assert!(single.len() >= 24, "{} single-support phases", single.len());
+    for w in single.windows(2) {
         assert_ne!(w[0].foot, w[1].foot, "{w:?}");
     }
 }

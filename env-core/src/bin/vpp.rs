@@ -1,13 +1,18 @@
 //! `vpp`: the VppWalker command line.
 //!
-//! `vpp simulate` runs the Geyer & Herr walker and prints a gait summary; `vpp params` prints
-//! parameter files.
+//! `vpp simulate` runs the Geyer & Herr walker and prints a gait summary; `vpp evaluate` adds
+//! the gait metrics of metrics-spec §2–§4; `vpp stepdown` runs the step-down protocol of
+//! metrics-spec §6; `vpp params` prints parameter files.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use env_core::body::Leg;
+use env_core::metrics::{
+    simulate_with_metrics, stepdown, AnalysisOptions, GaitMetrics, StepDownOptions,
+    StepDownReport,
+};
 use env_core::sim::{Scheme, StepDownAt, Terrain};
 use env_core::{GaitSummary, Model, ModelError, SimOptions, Walker};
 
@@ -26,6 +31,11 @@ struct Cli {
 enum Command {
     /// Simulate a walk and print its gait summary.
     Simulate(SimulateArgs),
+    /// Simulate a walk and print its summary with the gait metrics (IP/R², collision fraction,
+    /// margin of stability; metrics-spec §2–§4).
+    Evaluate(EvaluateArgs),
+    /// Run the step-down protocol (metrics-spec §6): drops of 1, 2, ... cm until `--max-height`.
+    Stepdown(StepdownArgs),
     /// Print a parameter file.
     Params {
         /// The spec's default column (the authors' Simulink values).
@@ -76,6 +86,185 @@ struct SimulateArgs {
     substeps: u32,
 }
 
+#[derive(clap::Args)]
+struct EvaluateArgs {
+    /// Parameter file (JSON, as printed by `vpp params --default`); default parameters if absent.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Simulated time (s).
+    #[arg(long, default_value_t = 20.0)]
+    seconds: f64,
+    /// Start of the analysis window (s); the first seconds are aperiodic (model-spec §13).
+    #[arg(long, default_value_t = env_core::metrics::gait::DEFAULT_SKIP_SECONDS)]
+    skip: f64,
+    /// Print the summary and metrics as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct StepdownArgs {
+    /// Parameter file (JSON); default parameters if absent.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Largest drop tried (m).
+    #[arg(long, default_value_t = StepDownOptions::default().max_height)]
+    max_height: f64,
+    /// Height increment (m).
+    #[arg(long, default_value_t = StepDownOptions::default().increment)]
+    increment: f64,
+    /// The edge is placed at the first left touchdown after this time (s).
+    #[arg(long, default_value_t = StepDownOptions::default().drop_after_s)]
+    drop_after: f64,
+    /// Walking time after the edge that counts as recovered (s).
+    #[arg(long, default_value_t = StepDownOptions::default().walk_on_s)]
+    walk_on: f64,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `vpp evaluate --json`: the `simulate` summary, the headline metrics, and all metrics.
+#[derive(serde::Serialize)]
+struct Evaluation {
+    #[serde(flatten)]
+    summary: GaitSummary,
+    r2: Option<f64>,
+    ip_x_m: Option<f64>,
+    ip_z_m: Option<f64>,
+    r2_lsq: Option<f64>,
+    collision_fraction: Option<f64>,
+    mos_range_m: Option<f64>,
+    steady: Option<bool>,
+    heel_strikes: Option<usize>,
+    metrics_error: Option<String>,
+    metrics: Option<GaitMetrics>,
+}
+
+fn load_model(params: &Option<PathBuf>) -> Result<Model, ModelError> {
+    match params {
+        Some(path) => Model::load(path),
+        None => Ok(Model::default()),
+    }
+}
+
+fn evaluate(args: &EvaluateArgs) -> Result<Evaluation, ModelError> {
+    let analysis = AnalysisOptions {
+        skip_seconds: args.skip,
+        ..Default::default()
+    };
+    let mut ignore = |_: &env_core::metrics::StrideMetrics| {};
+    let e = simulate_with_metrics(
+        load_model(&args.params)?,
+        SimOptions::default(),
+        &analysis,
+        args.seconds,
+        &mut ignore,
+    )?;
+    let m = e.metrics.as_ref();
+    Ok(Evaluation {
+        summary: e.summary.clone(),
+        r2: m.map(|m| m.r2),
+        ip_x_m: m.map(|m| m.ip_x_m),
+        ip_z_m: m.map(|m| m.ip_z_m),
+        r2_lsq: m.map(|m| m.r2_lsq),
+        collision_fraction: m.map(|m| m.collision_fraction),
+        mos_range_m: m.map(|m| m.mos_range_m),
+        steady: m.map(|m| m.steady),
+        heel_strikes: m.map(|m| m.heel_strikes),
+        metrics_error: e.metrics_error,
+        metrics: e.metrics,
+    })
+}
+
+fn print_evaluation(e: &Evaluation) {
+    print_table(&e.summary);
+    let Some(m) = &e.metrics else {
+        println!(
+            "metrics         n/a: {}",
+            e.metrics_error.as_deref().unwrap_or("")
+        );
+        return;
+    };
+    println!(
+        "analysed        {:.1} s to {:.1} s ({} heel strikes, {} strides)",
+        m.window_start_s,
+        m.window_end_s,
+        m.heel_strikes,
+        m.strides.len()
+    );
+    println!("{:<30} {:>12} {:>12}", "GRF-based metric", "VppWalker", "paper/rule");
+    let row = |name: &str, ours: String, paper: &str| println!("{name:<30} {ours:>12} {paper:>12}");
+    row("R² (estimator A, pooled)", format!("{:.3}", m.r2), "0.83");
+    row("R² (least squares, pooled)", format!("{:.3}", m.r2_lsq), "");
+    row("R² (A, mean per phase)", format!("{:.3}", m.r2_phase_mean), "");
+    row("IP x rel. CoM (m)", format!("{:.3}", m.ip_x_m), "");
+    row("IP z rel. CoM (m)", format!("{:.3}", m.ip_z_m), "");
+    row("collision fraction", format!("{:.3}", m.collision_fraction), "");
+    row("MoS range (m)", format!("{:.5}", m.mos_range_m), "< 0.0075");
+    row("steady", m.steady.to_string(), "");
+    row("speed (m/s)", format!("{:.3}", m.speed_mps), "1.36");
+    row("step length (m)", format!("{:.3}", m.step_length_m), "0.77");
+    row("stride time (s)", format!("{:.3}", m.stride_time_s), "");
+    row("cadence (steps/min)", format!("{:.1}", m.cadence_spm), "");
+    row("mechanical CoT", format!("{:.4}", m.cot_mech), "");
+}
+
+fn run_stepdown(args: &StepdownArgs) -> Result<StepDownReport, ModelError> {
+    let options = StepDownOptions {
+        max_height: args.max_height,
+        increment: args.increment,
+        drop_after_s: args.drop_after,
+        walk_on_s: args.walk_on,
+        ..Default::default()
+    };
+    stepdown(&load_model(&args.params)?, &SimOptions::default(), &options)
+}
+
+fn print_stepdown(r: &StepDownReport) {
+    println!("{:>10} {:>10} {:>10}  fall", "drop (m)", "recovered", "edge (s)");
+    for t in &r.trials {
+        let edge = t.edge_time_s.map_or("-".to_string(), |e| format!("{e:.2}"));
+        let fall = t.fall_reason.as_ref().map_or(String::new(), |f| {
+            format!("{f} at {:.2} s", t.sim_seconds)
+        });
+        println!("{:>10.3} {:>10} {edge:>10}  {fall}", t.height_m, t.recovered);
+    }
+    println!(
+        "largest recovered step-down: {:.3} m   (paper: 0.03 m)",
+        r.max_recovered_m
+    );
+    if !r.recovered_above_failure_m.is_empty() {
+        println!(
+            "recovered above the first failure: {:?} m",
+            r.recovered_above_failure_m
+        );
+    }
+    println!("wall time {:.1} s", r.wall_seconds);
+}
+
+/// Prints `value` as JSON or with `table`, or the error; the exit code.
+fn report<T: serde::Serialize>(
+    result: Result<T, ModelError>,
+    json: bool,
+    table: fn(&T),
+) -> ExitCode {
+    match result {
+        Ok(v) if json => {
+            println!("{}", serde_json::to_string(&v).expect("report serialises"));
+            ExitCode::SUCCESS
+        }
+        Ok(v) => {
+            table(&v);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("vpp: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
 fn parse_terrain(s: &str) -> Result<Terrain, String> {
     if s == "flat" {
         return Ok(Terrain::Flat);
@@ -99,10 +288,7 @@ fn parse_terrain(s: &str) -> Result<Terrain, String> {
 }
 
 fn simulate(args: SimulateArgs) -> Result<GaitSummary, ModelError> {
-    let model = match &args.params {
-        Some(path) => Model::load(path)?,
-        None => Model::default(),
-    };
+    let model = load_model(&args.params)?;
     let mut options = match args.scheme {
         Some(SchemeArg::Rk4) => SimOptions::reference(),
         Some(SchemeArg::Multirate) => SimOptions {
@@ -177,20 +363,9 @@ fn main() -> ExitCode {
         }
         Command::Simulate(args) => {
             let json = args.json;
-            match simulate(args) {
-                Ok(s) if json => {
-                    println!("{}", serde_json::to_string(&s).expect("summary serialises"));
-                    ExitCode::SUCCESS
-                }
-                Ok(s) => {
-                    print_table(&s);
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("vpp: {e}");
-                    ExitCode::from(2)
-                }
-            }
+            report(simulate(args), json, print_table)
         }
+        Command::Evaluate(args) => report(evaluate(&args), args.json, print_evaluation),
+        Command::Stepdown(args) => report(run_stepdown(&args), args.json, print_stepdown),
     }
 }
