@@ -4,8 +4,8 @@
 use std::sync::OnceLock;
 
 use env_core::metrics::{
-    analyze, gait::DEFAULT_SKIP_SECONDS, gait_events, simulate_with_metrics, stepdown, AnalysisOptions, Episode, Foot,
-    GaitMetrics, MetricsObserver, StepDownOptions, StrideMetrics,
+    analyze, gait::DEFAULT_SKIP_SECONDS, gait_events, simulate_with_metrics, stepdown,
+    AnalysisOptions, Episode, Foot, GaitMetrics, MetricsObserver, StepDownOptions, StrideMetrics,
 };
 use env_core::{Model, SimOptions, Trajectory, Walker};
 
@@ -23,13 +23,23 @@ fn default_walk() -> &'static Trajectory {
 fn default_metrics() -> &'static GaitMetrics {
     static METRICS: OnceLock<GaitMetrics> = OnceLock::new();
     METRICS.get_or_init(|| {
-        analyze(default_walk(), &Model::default(), &AnalysisOptions::default()).unwrap()
+        analyze(
+            default_walk(),
+            &Model::default(),
+            &AnalysisOptions::default(),
+        )
+        .unwrap()
     })
 }
 
 #[test]
 fn default_gait_heel_strikes_alternate_and_each_stance_has_one_touchdown_and_one_liftoff() {
-    let e = gait_events(default_walk(), &Model::default(), &AnalysisOptions::default()).unwrap();
+    let e = gait_events(
+        default_walk(),
+        &Model::default(),
+        &AnalysisOptions::default(),
+    )
+    .unwrap();
     // The first right touchdown from the initial conditions (t ≈ 1.44 s) bounces three times
     // across the 5 % threshold; that is the aperiodic start the analysis skips (model-spec
     // §13). From the window start on, every check below holds.
@@ -68,11 +78,18 @@ fn default_gait_heel_strikes_alternate_and_each_stance_has_one_touchdown_and_one
             .collect();
         marks.sort();
         for w in marks.windows(2) {
-            assert_ne!(w[0].1, w[1].1, "{foot:?}: two touchdowns or lift-offs in a row {w:?}");
+            assert_ne!(
+                w[0].1, w[1].1,
+                "{foot:?}: two touchdowns or lift-offs in a row {w:?}"
+            );
         }
     }
     // Single support alternates between the feet.
-    let single: Vec<_> = e.single_support.iter().filter(|w| w.start_time >= skip).collect();
+    let single: Vec<_> = e
+        .single_support
+        .iter()
+        .filter(|w| w.start_time >= skip)
+        .collect();
     assert!(single.len() >= 24, "{} single-support phases", single.len());
     for w in single.windows(2) {
         assert_ne!(w[0].foot, w[1].foot, "{w:?}");
@@ -92,26 +109,47 @@ fn default_gait_metrics_are_finite_and_in_the_papers_range() {
         m.strides.len()
     );
     let values = [
-        m.r2, m.r2_lsq, m.ip_x_m, m.ip_z_m, m.collision_fraction, m.mos_range_m, m.cot_mech,
+        m.r2,
+        m.r2_lsq,
+        m.ip_x_m,
+        m.ip_z_m,
+        m.collision_fraction,
+        m.mos_range_m,
+        m.cot_mech,
     ];
     assert!(values.iter().all(|v| v.is_finite()), "{values:?}");
     assert!(m.mos.iter().all(|s| s.mos.is_finite()), "{:?}", m.mos);
     assert_eq!(m.mos.len(), m.heel_strikes);
     // The paper's default gait has R² 0.83: an IP gait (R² > 0.6) with the IP above the CoM.
     assert!(m.r2 > 0.6 && m.r2 <= 1.0, "pooled R² {}", m.r2);
-    assert!(m.r2_lsq > 0.6 && m.r2_lsq <= 1.0, "pooled least-squares R² {}", m.r2_lsq);
+    assert!(
+        m.r2_lsq > 0.6 && m.r2_lsq <= 1.0,
+        "pooled least-squares R² {}",
+        m.r2_lsq
+    );
     assert!(m.ip_z_m > 0.0 && m.ip_z_m < 1.0, "IP height {} m", m.ip_z_m);
     assert!((0.0..=1.0).contains(&m.collision_fraction));
     assert!(m.steady, "MoS range {} m", m.mos_range_m);
     // Speed and step length: the paper's 1.36 m/s and 0.77 m within 3 %; the walker's own
     // kinematic summary gives 1.370 m/s and 0.767 m.
     assert!((m.speed_mps - 1.36).abs() < 0.04, "{}", m.speed_mps);
-    assert!((m.step_length_m - 0.77).abs() < 0.025, "{}", m.step_length_m);
-    assert!((m.stride_time_s - 1.164).abs() < 0.02, "{}", m.stride_time_s);
+    assert!(
+        (m.step_length_m - 0.77).abs() < 0.025,
+        "{}",
+        m.step_length_m
+    );
+    assert!(
+        (m.stride_time_s - 1.164).abs() < 0.02,
+        "{}",
+        m.stride_time_s
+    );
     // 5 s to 20 s holds about 12 strides of each foot.
     assert!(m.strides.len() >= 20, "{} strides", m.strides.len());
     for s in &m.strides {
-        assert!(s.stride.start.time >= 5.0 && s.ip.r2.r2.is_finite(), "{s:?}");
+        assert!(
+            s.stride.start.time >= 5.0 && s.ip.r2.r2.is_finite(),
+            "{s:?}"
+        );
         assert!((0.0..=1.0).contains(&s.collision.collision_fraction));
     }
 }
@@ -166,15 +204,23 @@ fn the_callback_receives_each_stride_once_as_it_completes_and_the_episode_last()
         skip_seconds: 3.0,
         ..Default::default()
     };
-    let episode =
-        simulate_with_metrics(Model::default(), SimOptions::default(), &analysis, 8.0, &mut rec)
-            .unwrap();
+    let episode = simulate_with_metrics(
+        Model::default(),
+        SimOptions::default(),
+        &analysis,
+        8.0,
+        &mut rec,
+    )
+    .unwrap();
     assert_eq!(rec.episodes, [episode.clone()]);
     assert_eq!(rec.errors, 0);
     let metrics = episode.metrics.expect("metrics of an 8 s walk");
     assert!(rec.strides.len() >= 6, "{} strides", rec.strides.len());
     for w in rec.strides.windows(2) {
-        assert!(w[0].stride.end.index < w[1].stride.end.index, "not in order");
+        assert!(
+            w[0].stride.end.index < w[1].stride.end.index,
+            "not in order"
+        );
     }
     // Strides reported from the growing record equal those of the whole record.
     let mut seen = rec.strides.clone();
@@ -184,8 +230,14 @@ fn the_callback_receives_each_stride_once_as_it_completes_and_the_episode_last()
     // A closure is an observer too.
     let mut count = 0;
     let mut on_stride = |_: &StrideMetrics| count += 1;
-    simulate_with_metrics(Model::default(), SimOptions::default(), &analysis, 5.0, &mut on_stride)
-        .unwrap();
+    simulate_with_metrics(
+        Model::default(),
+        SimOptions::default(),
+        &analysis,
+        5.0,
+        &mut on_stride,
+    )
+    .unwrap();
     assert!(count >= 2, "{count}");
     let no_record = SimOptions {
         record_interval: None,
@@ -250,15 +302,33 @@ fn vpp_evaluate_prints_summary_and_metrics_as_json() {
         .args(["evaluate", "--json", "--seconds", "12"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for key in ["r2", "ip_x_m", "ip_z_m", "r2_lsq", "collision_fraction", "mos_range_m"] {
-        assert!(v[key].as_f64().is_some_and(f64::is_finite), "{key}: {}", v[key]);
+    for key in [
+        "r2",
+        "ip_x_m",
+        "ip_z_m",
+        "r2_lsq",
+        "collision_fraction",
+        "mos_range_m",
+    ] {
+        assert!(
+            v[key].as_f64().is_some_and(f64::is_finite),
+            "{key}: {}",
+            v[key]
+        );
     }
     assert!(v["steady"].is_boolean(), "{v}");
     assert!(v["heel_strikes"].as_u64().is_some_and(|n| n >= 10), "{v}");
     // The `simulate` summary's fields are there too.
     assert_eq!(v["fell"], false);
-    assert!((v["sim_seconds"].as_f64().unwrap() - 12.0).abs() < 1e-6, "{v}");
+    assert!(
+        (v["sim_seconds"].as_f64().unwrap() - 12.0).abs() < 1e-6,
+        "{v}"
+    );
     assert!(v["speed_mps"].as_f64().is_some(), "{v}");
 }

@@ -10,8 +10,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 use env_core::body::Leg;
 use env_core::metrics::{
-    simulate_with_metrics, stepdown, AnalysisOptions, GaitMetrics, StepDownOptions,
-    StepDownReport,
+    simulate_with_metrics, stepdown, AnalysisOptions, GaitMetrics, StepDownOptions, StepDownReport,
 };
 use env_core::sim::{Scheme, StepDownAt, Terrain};
 use env_core::{GaitSummary, Model, ModelError, SimOptions, Walker};
@@ -193,14 +192,25 @@ fn print_evaluation(e: &Evaluation) {
         m.heel_strikes,
         m.strides.len()
     );
-    println!("{:<30} {:>12} {:>12}", "GRF-based metric", "VppWalker", "paper/rule");
+    println!(
+        "{:<30} {:>12} {:>12}",
+        "GRF-based metric", "VppWalker", "paper/rule"
+    );
     let row = |name: &str, ours: String, paper: &str| println!("{name:<30} {ours:>12} {paper:>12}");
     row("R² (estimator A, pooled)", format!("{:.3}", m.r2), "0.83");
     row("R² (least squares, pooled)", format!("{:.3}", m.r2_lsq), "");
-    row("R² (A, mean per phase)", format!("{:.3}", m.r2_phase_mean), "");
+    row(
+        "R² (A, mean per phase)",
+        format!("{:.3}", m.r2_phase_mean),
+        "",
+    );
     row("IP x rel. CoM (m)", format!("{:.3}", m.ip_x_m), "");
     row("IP z rel. CoM (m)", format!("{:.3}", m.ip_z_m), "");
-    row("collision fraction", format!("{:.3}", m.collision_fraction), "");
+    row(
+        "collision fraction",
+        format!("{:.3}", m.collision_fraction),
+        "",
+    );
     row("MoS range (m)", format!("{:.5}", m.mos_range_m), "< 0.0075");
     row("steady", m.steady.to_string(), "");
     row("speed (m/s)", format!("{:.3}", m.speed_mps), "1.36");
@@ -222,13 +232,20 @@ fn run_stepdown(args: &StepdownArgs) -> Result<StepDownReport, ModelError> {
 }
 
 fn print_stepdown(r: &StepDownReport) {
-    println!("{:>10} {:>10} {:>10}  fall", "drop (m)", "recovered", "edge (s)");
+    println!(
+        "{:>10} {:>10} {:>10}  fall",
+        "drop (m)", "recovered", "edge (s)"
+    );
     for t in &r.trials {
         let edge = t.edge_time_s.map_or("-".to_string(), |e| format!("{e:.2}"));
-        let fall = t.fall_reason.as_ref().map_or(String::new(), |f| {
-            format!("{f} at {:.2} s", t.sim_seconds)
-        });
-        println!("{:>10.3} {:>10} {edge:>10}  {fall}", t.height_m, t.recovered);
+        let fall = t
+            .fall_reason
+            .as_ref()
+            .map_or(String::new(), |f| format!("{f} at {:.2} s", t.sim_seconds));
+        println!(
+            "{:>10.3} {:>10} {edge:>10}  {fall}",
+            t.height_m, t.recovered
+        );
     }
     println!(
         "largest recovered step-down: {:.3} m   (paper: 0.03 m)",

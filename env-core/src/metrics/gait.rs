@@ -14,9 +14,9 @@ use super::{
     average_speed, cadence, collision_angles, collision_per_stride, detect_gait_events,
     ip_r2_single_support, mean_stride_time, mechanical_cot, mos_at_heel_strikes, steadiness,
     step_lengths, CollisionAngles, CollisionWeighting, EventOptions, FootPoints, GaitEvent,
-    GaitEvents, IpFit, IpMethod, IpOptions, IpSignals, LegGrf, MetricsError, MosOptions,
-    MosSample, MosSignals, PhasePortion, SteadinessOptions, Stride, SupportWindow,
-    DEFAULT_CONTACT_THRESHOLD, IP_START,
+    GaitEvents, IpFit, IpMethod, IpOptions, IpSignals, LegGrf, MetricsError, MosOptions, MosSample,
+    MosSignals, PhasePortion, SteadinessOptions, Stride, SupportWindow, DEFAULT_CONTACT_THRESHOLD,
+    IP_START,
 };
 use crate::params::{Model, GRAVITY};
 use crate::sim::Trajectory;
@@ -174,9 +174,8 @@ pub fn analyze(
         .iter()
         .enumerate()
         .map(|(k, s)| {
-            stride_metrics(&columns, &events, s, options).map_err(|e| {
-                e.in_window("stride", k, s.start.index, s.end.index)
-            })
+            stride_metrics(&columns, &events, s, options)
+                .map_err(|e| e.in_window("stride", k, s.start.index, s.end.index))
         })
         .collect::<Result<Vec<_>, _>>()?;
 

@@ -182,11 +182,7 @@ fn trial(
     {
         walker.advance(0.01);
     }
-    let edge_time = walker
-        .state()
-        .ground
-        .edge_x
-        .map(|_| walker.state().time);
+    let edge_time = walker.state().ground.edge_x.map(|_| walker.state().time);
     if let Some(t) = edge_time {
         walker.advance(t + options.walk_on_s - walker.state().time);
     }

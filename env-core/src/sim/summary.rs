@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{dynamics, FallReason, Status, Walker};
 use crate::body::{Leg, Point};
+use crate::metrics;
 
 /// Analysis window: the last 10 s of the run, or the whole run if it is shorter.
 pub const WINDOW_SECONDS: f64 = 10.0;
@@ -25,7 +26,8 @@ pub struct GaitSummary {
     pub distance_m: f64,
     /// Mean hip speed between the first and last left touchdown of the window (m/s).
     pub speed_mps: Option<f64>,
-    /// Mean ankle-to-ankle distance at touchdown in the window (m).
+    /// Mean step length in the window, ankle to ankle at touchdown, positive when the landing
+    /// foot is ahead ([`crate::metrics::step_lengths`]) (m).
     pub step_length_m: Option<f64>,
     /// Mean time between touchdowns of the same leg in the window (s).
     pub stride_time_s: Option<f64>,
@@ -49,17 +51,37 @@ impl GaitSummary {
             .iter()
             .filter(|e| e.touchdown && e.time >= window_start)
             .collect();
-        let steps: Vec<f64> = tds
+        // The touchdowns as metrics events indexing the per-event ankle and hip positions, so
+        // the spatiotemporal formulas are those of `metrics` (metrics-spec §8).
+        let strikes: Vec<metrics::GaitEvent> = tds
             .iter()
-            .map(|e| (e.ankle_x[e.leg.index()] - e.ankle_x[e.leg.other().index()]).abs())
+            .enumerate()
+            .map(|(index, e)| metrics::GaitEvent {
+                foot: e.leg.into(),
+                index,
+                time: e.time,
+            })
             .collect();
-        let left: Vec<_> = tds.iter().filter(|e| e.leg == Leg::Left).collect();
+        let ankle = |leg: Leg| -> Vec<f64> { tds.iter().map(|e| e.ankle_x[leg.index()]).collect() };
+        let steps = metrics::step_lengths(&strikes, &ankle(Leg::Left), &ankle(Leg::Right))
+            .unwrap_or_default();
+        let left: Vec<_> = strikes
+            .iter()
+            .filter(|e| e.foot == metrics::Foot::Left)
+            .collect();
         let (speed, stride) = match (left.first(), left.last()) {
-            (Some(a), Some(b)) if left.len() >= 2 => {
-                let dt = b.time - a.time;
+            (Some(&&a), Some(&&b)) if left.len() >= 2 => {
+                let strides: Vec<_> = left
+                    .windows(2)
+                    .map(|p| metrics::Stride {
+                        start: *p[0],
+                        end: *p[1],
+                    })
+                    .collect();
+                let hip = [tds[a.index].hip_x, tds[b.index].hip_x];
                 (
-                    Some((b.hip_x - a.hip_x) / dt),
-                    Some(dt / (left.len() - 1) as f64),
+                    metrics::average_speed(&[a.time, b.time], &hip).ok(),
+                    metrics::mean_stride_time(&strides).ok(),
                 )
             }
             _ => (None, None),
