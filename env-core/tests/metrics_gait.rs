@@ -230,15 +230,20 @@ fn the_callback_receives_each_stride_once_as_it_completes_and_the_episode_last()
     // A closure is an observer too.
     let mut count = 0;
     let mut on_stride = |_: &StrideMetrics| count += 1;
-    simulate_with_metrics(
+    let short = simulate_with_metrics(
         Model::default(),
         SimOptions::default(),
         &analysis,
-        5.0,
+        7.5,
         &mut on_stride,
     )
     .unwrap();
-    assert!(count >= 2, "{count}");
+    let strides = short.metrics.map_or(0, |m| m.strides.len());
+    assert_eq!(short.metrics_error, None);
+    assert!(
+        count >= 2 && count == strides,
+        "{count} strides seen, {strides} analysed"
+    );
     let no_record = SimOptions {
         record_interval: None,
         ..Default::default()
