@@ -212,7 +212,7 @@ fn the_callback_receives_each_stride_once_as_it_completes_and_the_episode_last()
         &mut rec,
     )
     .unwrap();
-    assert_eq!(rec.episodes, [episode.clone()]);
+    assert_eq!(rec.episodes, std::slice::from_ref(&episode));
     assert_eq!(rec.errors, 0);
     let metrics = episode.metrics.expect("metrics of an 8 s walk");
     assert!(rec.strides.len() >= 6, "{} strides", rec.strides.len());

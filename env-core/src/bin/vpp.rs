@@ -192,32 +192,29 @@ fn print_evaluation(e: &Evaluation) {
         m.heel_strikes,
         m.strides.len()
     );
+    let f = |v: f64, digits: usize| format!("{v:.digits$}");
+    let rows = [
+        ("R² (estimator A, pooled)", f(m.r2, 3), "0.83"),
+        ("R² (least squares, pooled)", f(m.r2_lsq, 3), ""),
+        ("R² (A, mean per phase)", f(m.r2_phase_mean, 3), ""),
+        ("IP x rel. CoM (m)", f(m.ip_x_m, 3), ""),
+        ("IP z rel. CoM (m)", f(m.ip_z_m, 3), ""),
+        ("collision fraction", f(m.collision_fraction, 3), ""),
+        ("MoS range (m)", f(m.mos_range_m, 5), "< 0.0075"),
+        ("steady", m.steady.to_string(), ""),
+        ("speed (m/s)", f(m.speed_mps, 3), "1.36"),
+        ("step length (m)", f(m.step_length_m, 3), "0.77"),
+        ("stride time (s)", f(m.stride_time_s, 3), ""),
+        ("cadence (steps/min)", f(m.cadence_spm, 1), ""),
+        ("mechanical CoT", f(m.cot_mech, 4), ""),
+    ];
     println!(
         "{:<30} {:>12} {:>12}",
         "GRF-based metric", "VppWalker", "paper/rule"
     );
-    let row = |name: &str, ours: String, paper: &str| println!("{name:<30} {ours:>12} {paper:>12}");
-    row("R² (estimator A, pooled)", format!("{:.3}", m.r2), "0.83");
-    row("R² (least squares, pooled)", format!("{:.3}", m.r2_lsq), "");
-    row(
-        "R² (A, mean per phase)",
-        format!("{:.3}", m.r2_phase_mean),
-        "",
-    );
-    row("IP x rel. CoM (m)", format!("{:.3}", m.ip_x_m), "");
-    row("IP z rel. CoM (m)", format!("{:.3}", m.ip_z_m), "");
-    row(
-        "collision fraction",
-        format!("{:.3}", m.collision_fraction),
-        "",
-    );
-    row("MoS range (m)", format!("{:.5}", m.mos_range_m), "< 0.0075");
-    row("steady", m.steady.to_string(), "");
-    row("speed (m/s)", format!("{:.3}", m.speed_mps), "1.36");
-    row("step length (m)", format!("{:.3}", m.step_length_m), "0.77");
-    row("stride time (s)", format!("{:.3}", m.stride_time_s), "");
-    row("cadence (steps/min)", format!("{:.1}", m.cadence_spm), "");
-    row("mechanical CoT", format!("{:.4}", m.cot_mech), "");
+    for (name, ours, paper) in rows {
+        println!("{name:<30} {ours:>12} {paper:>12}");
+    }
 }
 
 fn run_stepdown(args: &StepdownArgs) -> Result<StepDownReport, ModelError> {

@@ -413,19 +413,11 @@ impl Columns {
     }
 
     fn ip(&self) -> IpSignals<'_> {
-        fn leg(l: &[Vec<f64>; 4]) -> LegGrf<'_> {
-            LegGrf {
-                fx: &l[0],
-                fz: &l[1],
-                cop_x: &l[2],
-                cop_z: &l[3],
-            }
-        }
         IpSignals {
             com_x: &self.com_x,
             com_z: &self.com_z,
-            left: leg(&self.legs[0]),
-            right: leg(&self.legs[1]),
+            left: LegGrf::from_columns(&self.legs[0]),
+            right: LegGrf::from_columns(&self.legs[1]),
         }
     }
 
@@ -443,13 +435,16 @@ impl Columns {
     }
 }
 
+/// A completed stride and its metrics, or why they failed.
+pub(crate) type StrideResult = (Stride, Result<StrideMetrics, MetricsError>);
+
 /// The metrics of the strides of a (growing) record that end after sample `after` and start
 /// after `options.skip_seconds`, in order: what [`super::observer`] reports as a walk goes on.
 pub(crate) fn strides_ending_after(
     columns: &Columns,
     after: Option<usize>,
     options: &AnalysisOptions,
-) -> Result<Vec<(Stride, Result<StrideMetrics, MetricsError>)>, MetricsError> {
+) -> Result<Vec<StrideResult>, MetricsError> {
     let events = columns.events(options)?;
     let mut fresh: Vec<Stride> = events
         .strides

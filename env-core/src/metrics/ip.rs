@@ -146,6 +146,18 @@ pub struct LegGrf<'a> {
     pub cop_z: &'a [f64],
 }
 
+impl<'a> LegGrf<'a> {
+    /// A leg's signals from four columns in the field order: `[fx, fz, cop_x, cop_z]`.
+    pub fn from_columns(columns: &'a [Vec<f64>; 4]) -> Self {
+        Self {
+            fx: &columns[0],
+            fz: &columns[1],
+            cop_x: &columns[2],
+            cop_z: &columns[3],
+        }
+    }
+}
+
 /// World-frame signals for the IP of single-support phases (metrics-spec §2.1–§2.2).
 #[derive(Debug, Clone, Copy)]
 pub struct IpSignals<'a> {
@@ -534,19 +546,11 @@ mod tests {
         }
 
         fn signals(&self) -> IpSignals<'_> {
-            fn leg(l: &[Vec<f64>; 4]) -> LegGrf<'_> {
-                LegGrf {
-                    fx: &l[0],
-                    fz: &l[1],
-                    cop_x: &l[2],
-                    cop_z: &l[3],
-                }
-            }
             IpSignals {
                 com_x: &self.com_x,
                 com_z: &self.com_z,
-                left: leg(&self.legs[0]),
-                right: leg(&self.legs[1]),
+                left: LegGrf::from_columns(&self.legs[0]),
+                right: LegGrf::from_columns(&self.legs[1]),
             }
         }
     }
