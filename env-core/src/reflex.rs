@@ -163,12 +163,20 @@ pub struct ReflexState {
 impl ReflexState {
     /// Empty delay lines (all 0), no stance, no trailing leg, θ_TO = 0 (spec §7.1).
     pub fn new(s: &ControllerStructure, dt: f64) -> Self {
+        Self::with_hold_compensation(s, dt, 0.0)
+    }
+
+    /// As [`ReflexState::new`], with every delay line shortened by `hold`: a controller whose
+    /// output is held over a step of length H adds a mean latency of H/2, which a caller can
+    /// take back here so the mean sensor-to-stimulation latency stays the spec's delay.
+    pub fn with_hold_compensation(s: &ControllerStructure, dt: f64, hold: f64) -> Self {
         let d = &s.delays;
+        let delay = |v: f64| (v - hold).max(0.0);
         Self {
-            long: core::array::from_fn(|_| DelayLine::new(d.long, dt)),
-            mid: core::array::from_fn(|_| DelayLine::new(d.mid, dt)),
-            short: core::array::from_fn(|_| DelayLine::new(d.short, dt)),
-            trunk: DelayLine::new(d.short, dt),
+            long: core::array::from_fn(|_| DelayLine::new(delay(d.long), dt)),
+            mid: core::array::from_fn(|_| DelayLine::new(delay(d.mid), dt)),
+            short: core::array::from_fn(|_| DelayLine::new(delay(d.short), dt)),
+            trunk: DelayLine::new(delay(d.short), dt),
             filtered_load: [0.0; 2],
             filter_gain: 1.0 - (-dt / s.load_filter_tau).exp(),
             stance: [false; 2],

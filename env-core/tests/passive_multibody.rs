@@ -59,13 +59,17 @@ fn energy_is_conserved_to_the_integrators_tolerance_over_2_s() {
 
 #[test]
 fn a_body_at_rest_in_the_air_falls_at_g() {
-    for scheme in [Scheme::Rk4, Scheme::SemiImplicitEuler] {
+    for scheme in [
+        Scheme::Rk4,
+        Scheme::SemiImplicitEuler,
+        SimOptions::default().scheme,
+    ] {
         let mut model = rigid();
         model.initial.speed = 0.0;
         let options = common::passive(SimOptions {
             scheme,
             record_interval: None,
-            ..Default::default()
+            ..SimOptions::fine()
         });
         let mut w = Walker::new(model, options).unwrap();
         let t = 0.3;

@@ -1,14 +1,24 @@
-//! The production integrator agrees with the converged reference (RK4 at 10 µs) on speed, step
-//! length and stride time within 1 % over a 20 s walk (issue 2; spec §7.3).
+//! The production integrators agree with the converged reference (RK4 at 10 µs) on speed, step
+//! length and stride time within 1 % over a 20 s walk (issue 2; spec §7.3): the default
+//! multirate scheme and semi-implicit Euler on the fine clock.
 
 mod common;
 
 use env_core::SimOptions;
 
 #[test]
-fn production_scheme_is_within_1_percent_of_the_rk4_reference_over_20_s() {
+fn production_schemes_are_within_1_percent_of_the_rk4_reference_over_20_s() {
     let reference = common::walk(SimOptions::reference(), 20.0);
-    let production = common::walk(SimOptions::default(), 20.0);
+    for (name, options) in [
+        ("default (multirate)", SimOptions::default()),
+        ("fine", SimOptions::fine()),
+    ] {
+        eprintln!("{name}:");
+        within_1_percent(&common::walk(options, 20.0), &reference);
+    }
+}
+
+fn within_1_percent(production: &env_core::GaitSummary, reference: &env_core::GaitSummary) {
     assert!(!reference.fell && !production.fell);
     for (what, p, r) in [
         ("speed", production.speed_mps, reference.speed_mps),

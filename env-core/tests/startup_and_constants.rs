@@ -22,7 +22,8 @@ fn derived_constants_match_spec_8_4() {
 fn startup() -> (Vec<f64>, Vec<[f64; 14]>, Vec<[f64; 14]>) {
     let options = SimOptions {
         record_interval: Some(20e-6),
-        ..Default::default()
+        // One controller step per 20 µs, so the delays show to the step.
+        ..SimOptions::fine()
     };
     let mut w = Walker::new(Model::default(), options).unwrap();
     w.advance(0.025);

@@ -74,15 +74,40 @@ struct SimulateArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
-    /// Integration scheme.
+    #[command(flatten)]
+    integrator: IntegratorArgs,
+}
+
+/// Integration options shared by every command that simulates.
+#[derive(clap::Args)]
+struct IntegratorArgs {
+    /// Integration scheme (default: the production scheme of `SimOptions::default()`).
     #[arg(long, value_enum)]
     scheme: Option<SchemeArg>,
-    /// Integration step (s); the scheme's default if absent.
+    /// Integration (macro) step (s); the scheme's default if absent.
     #[arg(long)]
     step: Option<f64>,
-    /// Contact substeps per step of the multirate scheme.
-    #[arg(long, default_value_t = 25)]
-    substeps: u32,
+    /// Fast substeps per step of the multirate scheme.
+    #[arg(long)]
+    substeps: Option<u32>,
+}
+
+impl IntegratorArgs {
+    fn options(&self) -> SimOptions {
+        let mut options = match self.scheme {
+            None => SimOptions::default(),
+            Some(SchemeArg::Rk4) => SimOptions::reference(),
+            Some(SchemeArg::SemiImplicitEuler) => SimOptions::fine(),
+            Some(SchemeArg::Multirate) => SimOptions::multirate(),
+        };
+        if let Some(step) = self.step {
+            options.step = step;
+        }
+        if let (Some(n), Scheme::Multirate { .. }) = (self.substeps, options.scheme) {
+            options.scheme = Scheme::Multirate { substeps: n };
+        }
+        options
+    }
 }
 
 #[derive(clap::Args)]
@@ -99,6 +124,8 @@ struct EvaluateArgs {
     /// Print the summary and metrics as one JSON object.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    integrator: IntegratorArgs,
 }
 
 #[derive(clap::Args)]
@@ -121,6 +148,8 @@ struct StepdownArgs {
     /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    integrator: IntegratorArgs,
 }
 
 /// `vpp evaluate --json`: the `simulate` summary, the headline metrics, and all metrics.
@@ -155,7 +184,7 @@ fn evaluate(args: &EvaluateArgs) -> Result<Evaluation, ModelError> {
     let mut ignore = |_: &env_core::metrics::StrideMetrics| {};
     let e = simulate_with_metrics(
         load_model(&args.params)?,
-        SimOptions::default(),
+        args.integrator.options(),
         &analysis,
         args.seconds,
         &mut ignore,
@@ -225,7 +254,11 @@ fn run_stepdown(args: &StepdownArgs) -> Result<StepDownReport, ModelError> {
         walk_on_s: args.walk_on,
         ..Default::default()
     };
-    stepdown(&load_model(&args.params)?, &SimOptions::default(), &options)
+    stepdown(
+        &load_model(&args.params)?,
+        &args.integrator.options(),
+        &options,
+    )
 }
 
 fn print_stepdown(r: &StepDownReport) {
@@ -303,20 +336,7 @@ fn parse_terrain(s: &str) -> Result<Terrain, String> {
 
 fn simulate(args: SimulateArgs) -> Result<GaitSummary, ModelError> {
     let model = load_model(&args.params)?;
-    let mut options = match args.scheme {
-        Some(SchemeArg::Rk4) => SimOptions::reference(),
-        Some(SchemeArg::Multirate) => SimOptions {
-            scheme: Scheme::Multirate {
-                substeps: args.substeps,
-            },
-            step: 0.5e-3,
-            ..SimOptions::default()
-        },
-        _ => SimOptions::default(),
-    };
-    if let Some(step) = args.step {
-        options.step = step;
-    }
+    let mut options = args.integrator.options();
     options.terrain = args.terrain;
     if args.out.is_none() {
         options.record_interval = None;

@@ -17,8 +17,8 @@ use nalgebra::{SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::dynamics::{
-    activation_rate, derivative, limit_torque, locked_coordinates, q_of, qd_of, Evaluation,
-    LockedSolver, Plant, StateVec, ACT, LCE, LIMITED, NM, QD,
+    derivative, limit_torque, locked_coordinates, q_of, qd_of, Evaluation, LockedSolver, Plant,
+    StateVec, ACT, LCE, LIMITED, NM, QD,
 };
 use crate::body::{Point, VecQ, NQ};
 use crate::contact::{ContactPoint, FrictionTrigger, Ground};
@@ -130,12 +130,19 @@ fn semi_implicit_euler(
     let mut y = *x;
     y.fixed_rows_mut::<NQ>(QD).copy_from(&qd_new);
     y.fixed_rows_mut::<NQ>(0).copy_from(&(q_of(x) + h * qd_new));
-    let act = activation_rate(plant, x, stim);
+    let decay = activation_decay(plant, h);
     for k in 0..NM {
-        y[ACT + k] += h * act[k];
+        y[ACT + k] = stim[k] + (x[ACT + k] - stim[k]) * decay;
         y[LCE + k] += h * ev.lce_rate[k];
     }
     Some(y)
+}
+
+/// Exact activation dynamics over `h` with the stimulation held (spec §5.3: a first-order lag
+/// 1/(τs + 1)): `A' = S + (A − S)·e^(−h/τ)`. Forward Euler would shorten τ by h/(2τ), 2.5 % at
+/// 0.5 ms.
+fn activation_decay(plant: &Plant, h: f64) -> f64 {
+    (-h / plant.model.muscles.tau).exp()
 }
 
 /// Fast-space rows: 2 per contact point (x, y), then one per limited joint coordinate.
@@ -297,24 +304,25 @@ fn muscles_substepped(
     y: &mut StateVec,
 ) -> [f64; NM] {
     let mp = &plant.model.muscles;
-    let act = activation_rate(plant, x, stim);
     let end_length: [[f64; 7]; 2] = crate::body::Leg::BOTH
         .map(|leg| crate::muscle::leg_geometry(mp, leg.joints().map(|j| q_end[j])).length);
     let hs = h / f64::from(substeps);
+    let decay = activation_decay(plant, hs);
     let mut change = [0.0; NM];
     for k in 0..NM {
         let mtu = &mp.mtu[k % 7];
-        let (a0, l0) = (x[ACT + k], x[LCE + k]);
+        let (mut a, l0) = (x[ACT + k], x[LCE + k]);
         let (m0, m1) = (ev.mtu_length[k], end_length[k / 7][k % 7]);
         let (mut l, mut force_sum) = (l0, ev.mtu_force[k]);
         l += hs * ev.lce_rate[k];
         for j in 1..substeps {
             let s = f64::from(j) / f64::from(substeps);
-            let (f, v) = contraction(mp, mtu, a0 + s * h * act[k], l, m0 + s * (m1 - m0));
+            a = stim[k] + (a - stim[k]) * decay;
+            let (f, v) = contraction(mp, mtu, a, l, m0 + s * (m1 - m0));
             force_sum += f;
             l += hs * v;
         }
-        y[ACT + k] = a0 + h * act[k];
+        y[ACT + k] = stim[k] + (a - stim[k]) * decay;
         y[LCE + k] = l;
         change[k] = force_sum / f64::from(substeps) - ev.mtu_force[k];
     }

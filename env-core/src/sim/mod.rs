@@ -87,10 +87,12 @@ impl Default for FallCriteria {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimOptions {
-    /// Integration scheme.
+    /// Integration scheme. Default: multirate, 200 µs macro steps with 10 fast substeps (within
+    /// 0.7 % of the reference on speed, step length, stride time and R², 3-4x faster than
+    /// [`SimOptions::fine`]).
     pub scheme: Scheme,
-    /// Integration step (s). 20 µs with the default scheme is within 0.1 % of the converged
-    /// reference (spec §7.3); 30 µs already walks a wrong gait.
+    /// Integration (macro) step (s). Semi-implicit Euler needs 20 µs (spec §7.3: 30 µs already
+    /// walks a wrong gait); the multirate scheme keeps 20 µs only for its fast substeps.
     pub step: f64,
     /// Trajectory sampling interval (s); `None` records nothing.
     pub record_interval: Option<f64>,
@@ -107,8 +109,8 @@ pub struct SimOptions {
 impl Default for SimOptions {
     fn default() -> Self {
         Self {
-            scheme: Scheme::SemiImplicitEuler,
-            step: 20e-6,
+            scheme: Scheme::Multirate { substeps: 10 },
+            step: 200e-6,
             record_interval: Some(1e-3),
             terrain: Terrain::Flat,
             friction_trigger: FrictionTrigger::Level,
@@ -125,6 +127,35 @@ impl SimOptions {
             scheme: Scheme::Rk4,
             step: 10e-6,
             ..Self::default()
+        }
+    }
+
+    /// Semi-implicit Euler on one fine clock of 20 µs (spec §7.3: within 0.1 % of the reference).
+    pub fn fine() -> Self {
+        Self {
+            scheme: Scheme::SemiImplicitEuler,
+            step: 20e-6,
+            ..Self::default()
+        }
+    }
+
+    /// The multirate scheme: 200 µs macro steps, 10 fast substeps of 20 µs.
+    pub fn multirate() -> Self {
+        Self {
+            scheme: Scheme::Multirate { substeps: 10 },
+            step: 200e-6,
+            ..Self::default()
+        }
+    }
+
+    /// How much the delay lines are shortened to take back the mean latency of holding the
+    /// stimulations over a step: half a macro step for the multirate scheme (its 200 µs hold
+    /// would add 100 µs to every reflex loop and slowed the gait by 0.4 %), none for the
+    /// fine-clock schemes, whose delays the start-up checks of spec §8.4 verify to the step.
+    pub fn hold_compensation(&self) -> f64 {
+        match self.scheme {
+            Scheme::Multirate { .. } => 0.5 * self.step,
+            _ => 0.0,
         }
     }
 
@@ -314,7 +345,11 @@ impl Walker {
             steps: 0,
             x: dynamics::pack(&q, &qd, &act, &lce),
             contacts: [ContactPoint::default(); 4],
-            reflex: ReflexState::new(&m.controller, options.step),
+            reflex: ReflexState::with_hold_compensation(
+                &m.controller,
+                options.step,
+                options.hold_compensation(),
+            ),
             stimulation: [m.controller.min_stimulation; NM],
             ground,
         };
