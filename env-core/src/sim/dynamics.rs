@@ -355,15 +355,19 @@ impl LockedSolver {
         self.chol.solve(&rhs)
     }
 
-    /// Solve for several right-hand sides (columns).
-    pub(crate) fn solve_columns<const C: usize>(
+    /// The congruence `B·A⁻¹·Bᵀ` for the rows of `b` (the inverse inertia seen in the space those
+    /// rows span), through one forward substitution: with A = L·Lᵀ it is `(L⁻¹Bᵀ)ᵀ(L⁻¹Bᵀ)`.
+    pub(crate) fn congruence<const R: usize>(
         &self,
-        mut rhs: nalgebra::SMatrix<f64, NQ, C>,
-    ) -> nalgebra::SMatrix<f64, NQ, C> {
+        b: &nalgebra::SMatrix<f64, R, NQ>,
+    ) -> nalgebra::SMatrix<f64, R, R> {
+        let mut bt = b.transpose();
         for &c in self.locked {
-            rhs.row_mut(c).fill(0.0);
+            bt.row_mut(c).fill(0.0);
         }
-        self.chol.solve(&rhs)
+        // The factor's diagonal is positive by construction, so the unchecked solve is exact.
+        let z = self.chol.l_dirty().solve_lower_triangular_unchecked(&bt);
+        z.transpose() * z
     }
 }
 

@@ -20,7 +20,7 @@ use super::dynamics::{
     derivative, limit_torque, locked_coordinates, q_of, qd_of, Evaluation, LockedSolver, Plant,
     StateVec, ACT, LCE, LIMITED, NM, QD,
 };
-use crate::body::{Point, VecQ, NQ};
+use crate::body::{MatQ, Point, VecQ, NQ};
 use crate::contact::{ContactPoint, FrictionTrigger, Ground};
 use crate::muscle::contraction;
 
@@ -105,14 +105,16 @@ fn rk4(
 fn implicit_operator(
     plant: &Plant,
     h: f64,
-    ev: &Evaluation,
+    mass: &MatQ,
+    damping: &VecQ,
+    stiffness: &VecQ,
     qd: &VecQ,
 ) -> Option<(LockedSolver, VecQ)> {
-    let mut a = ev.mass;
+    let mut a = *mass;
     let mut correction = VecQ::zeros();
     for c in 0..NQ {
-        a[(c, c)] += h * ev.damping[c] + h * h * ev.stiffness[c];
-        correction[c] = -h * h * ev.stiffness[c] * qd[c];
+        a[(c, c)] += h * damping[c] + h * h * stiffness[c];
+        correction[c] = -h * h * stiffness[c] * qd[c];
     }
     Some((LockedSolver::new(a, locked_coordinates(plant))?, correction))
 }
@@ -125,7 +127,8 @@ fn semi_implicit_euler(
     stim: &[f64; NM],
 ) -> Option<StateVec> {
     let qd = qd_of(x);
-    let (solver, correction) = implicit_operator(plant, h, ev, &qd)?;
+    let (solver, correction) =
+        implicit_operator(plant, h, &ev.mass, &ev.damping, &ev.stiffness, &qd)?;
     let qd_new = qd + solver.solve(h * ev.force + correction);
     let mut y = *x;
     y.fixed_rows_mut::<NQ>(QD).copy_from(&qd_new);
@@ -162,20 +165,23 @@ fn multirate(
     let (q, qd) = (q_of(x), qd_of(x));
 
     // The slow part: everything but contact and joint limits, with the sheets implicit.
-    let mut slow = ev.clone();
-    slow.force -= ev.limit.force;
-    slow.damping -= ev.limit.damping;
-    slow.stiffness -= ev.limit.stiffness;
+    let mut slow_force = ev.force - ev.limit.force;
     for (k, p) in Point::CONTACTS.iter().enumerate() {
-        slow.force -= ev.kin.jac(*p).transpose() * ev.contact_force[k];
+        slow_force -= ev.kin.jac(*p).transpose() * ev.contact_force[k];
     }
-    let (solver, correction) = implicit_operator(plant, h, &slow, &qd)?;
-    let mut dv_free = solver.solve(h * slow.force + correction);
+    let (solver, correction) = implicit_operator(
+        plant,
+        h,
+        &ev.mass,
+        &(ev.damping - ev.limit.damping),
+        &(ev.stiffness - ev.limit.stiffness),
+        &qd,
+    )?;
+    let mut dv_free = solver.solve(h * slow_force + correction);
     let mut y = *x;
     // Predict the end posture with every force at its start value (contact and limits too) for
     // the MTU length path of the muscle substeps.
-    let (full, full_correction) = implicit_operator(plant, h, ev, &qd)?;
-    let q_pred = q + h * (qd + full.solve(h * ev.force + full_correction));
+    let q_pred = q + h * (qd + solver.solve(h * ev.force + correction));
     let mean_force_change = muscles_substepped(
         plant,
         h,
@@ -214,8 +220,7 @@ fn multirate(
     for i in (0..6).filter(|i| limit_active[*i]) {
         gm[(8 + i, LIMITED[i])] = 1.0;
     }
-    let response = solver.solve_columns(gm.transpose()); // A⁻¹ Gᵀ
-    let w = gm * response; // fast-space inverse inertia
+    let w = solver.congruence(&gm); // fast-space inverse inertia G A⁻¹ Gᵀ
 
     // Fast substeps (semi-implicit Euler in fast space, events at substep boundaries).
     let hs = h / f64::from(substeps);
@@ -263,9 +268,11 @@ fn multirate(
     // (n + 1)/(2n) of it (1 for n = 1: semi-implicit Euler).
     let n = f64::from(substeps);
     y.fixed_rows_mut::<NQ>(QD)
-        .copy_from(&(qd + dv_free + response * impulse));
+        .copy_from(&(qd + dv_free + solver.solve(gm.transpose() * impulse)));
     y.fixed_rows_mut::<NQ>(0).copy_from(
-        &(q + h * qd + (h * (n + 1.0) / (2.0 * n)) * dv_free + response * position_impulse),
+        &(q + h * qd
+            + (h * (n + 1.0) / (2.0 * n)) * dv_free
+            + solver.solve(gm.transpose() * position_impulse)),
     );
     Some(y)
 }
