@@ -4,7 +4,6 @@
 //! `cargo bench -p env-core --bench walker`
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use env_core::sim::Scheme;
 use env_core::{Model, SimOptions, Walker};
 
 fn warmed(options: SimOptions) -> Walker {
@@ -24,17 +23,11 @@ fn advance(c: &mut Criterion) {
     let mut group = c.benchmark_group("advance_0.1s");
     group.sample_size(10);
     let schemes = [
-        ("semi_implicit_euler_20us", SimOptions::default()),
+        ("multirate_200us_10_default", SimOptions::default()),
+        ("semi_implicit_euler_20us_fine", SimOptions::fine()),
         ("rk4_10us_reference", SimOptions::reference()),
-        (
-            "multirate_100us_5_experimental",
-            SimOptions {
-                scheme: Scheme::Multirate { substeps: 5 },
-                step: 100e-6,
-                ..SimOptions::default()
-            },
-        ),
     ];
+
     for (name, options) in schemes {
         let start = warmed(options);
         group.bench_function(name, |b| {

@@ -21,23 +21,33 @@ fn walk(options: SimOptions) -> GaitSummary {
 fn main() {
     let reference = walk(SimOptions::reference());
     let rows = [
-        ("semi-implicit Euler 20 us (default)", SimOptions::default()),
+        ("multirate 200 us / 10 (default)", SimOptions::default()),
+        (
+            "multirate 100 us / 5",
+            SimOptions {
+                step: 100e-6,
+                scheme: Scheme::Multirate { substeps: 5 },
+                ..SimOptions::default()
+            },
+        ),
+        (
+            "multirate 500 us / 25",
+            SimOptions {
+                step: 500e-6,
+                scheme: Scheme::Multirate { substeps: 25 },
+                ..SimOptions::default()
+            },
+        ),
+        ("semi-implicit Euler 20 us (fine)", SimOptions::fine()),
         (
             "semi-implicit Euler 10 us",
             SimOptions {
                 step: 10e-6,
-                ..SimOptions::default()
-            },
-        ),
-        (
-            "multirate 100 us / 5 (experimental)",
-            SimOptions {
-                scheme: Scheme::Multirate { substeps: 5 },
-                step: 100e-6,
-                ..SimOptions::default()
+                ..SimOptions::fine()
             },
         ),
     ];
+
     let err = |a: Option<f64>, b: Option<f64>| match (a, b) {
         (Some(a), Some(b)) => format!("{:+.3} %", 100.0 * (a - b) / b),
         _ => "n/a".into(),

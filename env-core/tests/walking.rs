@@ -87,3 +87,51 @@ fn non_finite_stimulations_from_a_hook_are_clipped_not_propagated() {
         .iter()
         .all(|v| (0.01..=1.0).contains(v)));
 }
+
+#[test]
+fn trajectory_exports_to_csv_and_json_with_one_row_per_sample() {
+    let mut w = Walker::new(Model::default(), SimOptions::default()).unwrap();
+    w.advance(0.05);
+    let dir = std::env::temp_dir().join(format!("vpp-traj-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (csv, json) = (dir.join("t.csv"), dir.join("t.json"));
+    w.trajectory().save(&csv).unwrap();
+    w.trajectory().save(&json).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let header = env_core::Trajectory::csv_header();
+    assert_eq!(lines[0].split(',').count(), header.len());
+    assert_eq!(lines.len() - 1, w.trajectory().len());
+    assert!(lines[1..]
+        .iter()
+        .all(|l| l.split(',').count() == header.len()));
+    let parsed: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(
+        parsed["time"].as_array().unwrap().len(),
+        w.trajectory().len()
+    );
+    assert!(
+        w.trajectory().save(&dir.join("t.txt")).is_err(),
+        "unknown extension is an error"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn rigid_thigh_substitute_also_walks() {
+    // Spec §13: the rigid-thigh substitute walks too, at a different gait.
+    let mut m = Model::default();
+    m.body.thigh = env_core::params::ThighModel::RigidThigh;
+    let s = Walker::new(
+        m,
+        SimOptions {
+            record_interval: None,
+            ..SimOptions::default()
+        },
+    )
+    .unwrap()
+    .run(20.0);
+    eprintln!("rigid thigh: {s:?}");
+    assert!(!s.fell, "{:?}", s.fall_reason);
+}
