@@ -199,6 +199,9 @@ pub struct Skeleton {
     pub total_mass: f64,
     /// Rows of ∂γ/∂q for the seven absolute angles.
     angle_rows: [[f64; NQ]; N_ANGLES],
+    /// Per body, the coordinates its COM Jacobian and angle row can depend on (the rest of the
+    /// mass-matrix contribution is zero), and how many there are.
+    body_coords: [([usize; NQ], usize); N_BODIES],
 }
 
 impl Skeleton {
@@ -306,7 +309,44 @@ impl Skeleton {
             ],
             total_mass: p.total_mass(),
             angle_rows,
+            body_coords: [([0; NQ], 0); N_BODIES],
         }
+        .with_body_coords()
+    }
+
+    /// Fill `body_coords` from the point chains: a body depends on the root, on every coordinate
+    /// in the angle rows of its chain's terms and its own angle, and on the sheets in its chain.
+    fn with_body_coords(mut self) -> Self {
+        for b in 0..N_BODIES {
+            let mut used = [false; NQ];
+            used[coord::X] = true;
+            used[coord::Y] = true;
+            let def = &self.points[b];
+            let angles = def.terms[..def.len]
+                .iter()
+                .map(|t| t.angle)
+                .chain([self.body_angle[b]]);
+            for a in angles {
+                for (c, r) in self.angle_rows[a as usize].iter().enumerate() {
+                    used[c] |= *r != 0.0;
+                }
+            }
+            for t in &def.terms[..def.len] {
+                if let Some((s, _)) = t.sheet {
+                    used[s] = true;
+                }
+            }
+            let mut list = [0; NQ];
+            let mut n = 0;
+            for (c, u) in used.iter().enumerate() {
+                if *u {
+                    list[n] = c;
+                    n += 1;
+                }
+            }
+            self.body_coords[b] = (list, n);
+        }
+        self
     }
 
     /// Positions, velocities, Jacobians and bias accelerations of every named point at (q, q̇).
@@ -371,9 +411,10 @@ impl Skeleton {
         for b in 0..N_BODIES {
             let (j, mass, inertia) = (&kin.jac[b], self.mass[b], self.inertia[b]);
             let a = &self.angle_rows[self.body_angle[b] as usize];
-            for c in 0..NQ {
+            let (cols, n) = &self.body_coords[b];
+            for (i, &c) in cols[..*n].iter().enumerate() {
                 let (jx, jy, ac) = (mass * j[(0, c)], mass * j[(1, c)], inertia * a[c]);
-                for r in 0..=c {
+                for &r in &cols[..=i] {
                     m[(r, c)] += jx * j[(0, r)] + jy * j[(1, r)] + ac * a[r];
                 }
             }
