@@ -1,10 +1,24 @@
-//! Black-box optimisers for the controller parameters (metrics-spec §7).
+//! Black-box optimisation of the controller parameters (metrics-spec §5, §7; paper Methods).
 //!
-//! [`cmaes`] is a built-in CMA-ES: ask/tell, pycma-style stopping rules, a box-bound
-//! transform, IPOP restarts and a rayon-parallel [`cmaes::minimize`]. [`test_functions`]
-//! holds the usual benchmark objectives.
+//! | module | inputs → outputs | spec |
+//! |---|---|---|
+//! | [`cmaes`] | ask/tell CMA-ES: pycma-style stopping rules, box-bound transform, IPOP, rayon [`cmaes::minimize`] | metrics-spec §7 |
+//! | [`test_functions`] | the usual benchmark objectives | §7.4 |
+//! | [`objective`] | a walk's fall/steadiness/metrics → staged cost (survive → steady → task) | §5.2, §4.2, paper eqs. 1–2 |
+//! | [`space`] | named reflex parameters ↔ normalised CMA-ES coordinates | model-spec §9.4, metrics-spec §7.3 |
+//! | [`archive`] | steady gaits (JSON lines), checkpoint (re-derived by replay), log | design.md |
+//! | [`run`] | settings → generations in parallel → files in a run directory | §5, §7 |
+//! | [`reproduce`] | the study: default gait, both runs, step-down and CF of archived gaits → summary | paper Results, §6 |
 
 #![deny(missing_docs)]
 
+pub mod archive;
 pub mod cmaes;
+mod error;
+pub mod objective;
+pub mod reproduce;
+pub mod run;
+pub mod space;
 pub mod test_functions;
+
+pub use error::OptimizeError;

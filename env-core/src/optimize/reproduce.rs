@@ -1,0 +1,1 @@
+//! The study in one call (paper Results; metrics-spec §6).

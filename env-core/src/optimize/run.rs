@@ -1,0 +1,542 @@
+//! An optimisation run: settings → CMA-ES generations, each evaluated in parallel with the
+//! staged objective → archive of steady gaits, log, checkpoint and best model in a directory.
+//! Metrics-spec §5.2 (objective) and §7 (CMA-ES); paper Methods (12 parameters from the
+//! defaults, two runs with eqs. 1 and 2).
+//!
+//! ```no_run
+//! use env_core::optimize::run::{run, RunConfig};
+//! use env_core::optimize::objective::Task;
+//! let config = RunConfig { generations: 100, ..RunConfig::new(Task::MinR2) };
+//! let mut progress = |g: &env_core::optimize::run::GenerationReport| {
+//!     eprintln!("gen {} best {:.3}", g.generation, g.best_cost)
+//! };
+//! let summary = run(&config, std::path::Path::new("out/min_r2"), &mut progress)?;
+//! println!("best cost {}", summary.best_cost);
+//! # Ok::<(), env_core::optimize::OptimizeError>(())
+//! ```
+//!
+//! **Determinism.** The candidates of a generation are evaluated with rayon into a vector
+//! indexed like the candidates; each walk is deterministic and the CMA-ES draws from one
+//! ChaCha8 stream seeded by `seed`, so a run is bit-identical on any number of threads (run it
+//! inside a `rayon::ThreadPool::install` to choose the count).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::archive::{
+    truncate_log, write_atomic, Archive, ArchiveRecord, Checkpoint, ARCHIVE_FILE, BEST_FILE,
+    CHECKPOINT_FILE, CHECKPOINT_VERSION, LOG_FILE,
+};
+use super::cmaes::{CmaesOptions, CmaesState, StrategyParams};
+use super::objective::{evaluate, ObjectiveOptions, Outcome, Score, Stage, Task};
+use super::space::{ParamSpace, HIP_PARAMETERS};
+use super::OptimizeError;
+use crate::{Model, SimOptions};
+
+/// Default initial step size in normalised coordinates (2 % of each parameter's range).
+pub const DEFAULT_SIGMA0: f64 = 0.02;
+
+/// The settings of a run (all of it is stored in the checkpoint).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// The staged objective.
+    pub objective: ObjectiveOptions,
+    /// Names of the optimised reflex parameters; default [`HIP_PARAMETERS`] (model-spec §9.4,
+    /// **UNVERIFIED**).
+    pub params: Vec<String>,
+    /// The start point and the values of every parameter not optimised; default the GH2010
+    /// defaults, as the paper.
+    pub base: Model,
+    /// Initial step size in normalised coordinates (see [`super::space`]); default
+    /// [`DEFAULT_SIGMA0`].
+    pub sigma0: f64,
+    /// Population size; `None` for 4 + ⌊3 ln n⌋ (11 for n = 12).
+    pub lambda: Option<usize>,
+    /// Seed of the CMA-ES deviates.
+    pub seed: u64,
+    /// Generations to run (a resumed run continues up to this count).
+    pub generations: usize,
+    /// Simulation options; always [`SimOptions::default`] unless a test needs otherwise.
+    pub sim: SimOptions,
+}
+
+impl RunConfig {
+    /// The defaults for `task`: hip parameters, GH2010 start, σ₀ = 0.02, seed 1, 100
+    /// generations of 20 s walks.
+    pub fn new(task: Task) -> Self {
+        Self {
+            objective: ObjectiveOptions {
+                task,
+                ..Default::default()
+            },
+            params: HIP_PARAMETERS.iter().map(|s| s.to_string()).collect(),
+            base: Model::default(),
+            sigma0: DEFAULT_SIGMA0,
+            lambda: None,
+            seed: 1,
+            generations: 100,
+            sim: SimOptions::default(),
+        }
+    }
+
+    /// The search space of `params`.
+    pub fn space(&self) -> Result<ParamSpace, OptimizeError> {
+        ParamSpace::new(&self.params)
+    }
+
+    fn validate(&self) -> Result<(), OptimizeError> {
+        self.objective.validate()?;
+        if !(self.sigma0.is_finite() && self.sigma0 > 0.0 && self.sigma0 <= 0.5) {
+            return Err(OptimizeError::InvalidOption {
+                name: "sigma0",
+                value: self.sigma0.to_string(),
+                reason: "must be in (0, 0.5] (normalised coordinates)",
+            });
+        }
+        self.base.validate()?;
+        Ok(())
+    }
+
+    /// The first setting (other than `generations`) in which `self` and `other` differ.
+    fn difference(&self, other: &RunConfig) -> Option<(&'static str, String, String)> {
+        let json = |v: &dyn erased::Json| v.json();
+        let fields: [(&'static str, &dyn erased::Json, &dyn erased::Json); 7] = [
+            ("objective", &self.objective, &other.objective),
+            ("params", &self.params, &other.params),
+            ("base", &self.base, &other.base),
+            ("sigma0", &self.sigma0, &other.sigma0),
+            ("lambda", &self.lambda, &other.lambda),
+            ("seed", &self.seed, &other.seed),
+            ("sim", &self.sim, &other.sim),
+        ];
+        fields
+            .into_iter()
+            .find(|(_, a, b)| json(*a) != json(*b))
+            .map(|(name, a, b)| (name, json(a), json(b)))
+    }
+}
+
+mod erased {
+    /// Any serialisable value as its JSON text (for comparing and quoting settings).
+    pub trait Json {
+        fn json(&self) -> String;
+    }
+    impl<T: serde::Serialize> Json for T {
+        fn json(&self) -> String {
+            serde_json::to_string(self).expect("settings serialise")
+        }
+    }
+}
+
+/// One evaluated candidate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidateResult {
+    /// Normalised coordinates evaluated (inside [0, 1]ⁿ).
+    pub u: Vec<f64>,
+    /// The parameter values by name.
+    pub params: BTreeMap<String, f64>,
+    /// The walk.
+    pub outcome: Outcome,
+    /// Its staged cost.
+    pub score: Score,
+}
+
+impl CandidateResult {
+    fn r2(&self) -> Option<f64> {
+        self.outcome.metrics.as_ref().map(|m| m.r2)
+    }
+    fn speed(&self) -> Option<f64> {
+        self.outcome.metrics.as_ref().map(|m| m.speed_mps)
+    }
+}
+
+/// What happened in one generation (the per-generation callback's argument and a log row).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GenerationReport {
+    /// Generation index (0-based).
+    pub generation: usize,
+    /// Evaluations of the run after it.
+    pub evaluations: usize,
+    /// σ after the update.
+    pub sigma: f64,
+    /// Lowest cost of the generation.
+    pub gen_best_cost: f64,
+    /// Its stage.
+    pub gen_best_stage: Stage,
+    /// Its R², if it has metrics.
+    pub gen_best_r2: Option<f64>,
+    /// Its speed, if it has metrics.
+    pub gen_best_speed_mps: Option<f64>,
+    /// Lowest cost of the run so far.
+    pub best_cost: f64,
+    /// R² of the run's best so far.
+    pub best_r2: Option<f64>,
+    /// Speed of the run's best so far.
+    pub best_speed_mps: Option<f64>,
+    /// Candidates that fell, were unsteady, were steady.
+    pub stages: [usize; 3],
+    /// Candidates archived so far.
+    pub archived: usize,
+    /// Wall-clock seconds of the run so far.
+    pub wall_seconds: f64,
+}
+
+impl GenerationReport {
+    fn csv(&self) -> String {
+        let o = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+        format!(
+            "{},{},{},{},{:?},{},{},{},{},{},{},{},{},{:.1}\n",
+            self.generation,
+            self.evaluations,
+            self.sigma,
+            self.gen_best_cost,
+            self.gen_best_stage,
+            o(self.gen_best_r2),
+            o(self.gen_best_speed_mps),
+            self.best_cost,
+            o(self.best_r2),
+            o(self.best_speed_mps),
+            self.stages[0],
+            self.stages[1],
+            self.stages[2],
+            self.wall_seconds
+        )
+    }
+}
+
+/// Receives each generation as it completes (design.md: per-generation metric callbacks).
+/// Any `FnMut(&GenerationReport)` closure is an observer.
+pub trait GenerationObserver {
+    /// Generation `report.generation` was evaluated and told; `candidates` are its results in
+    /// candidate order.
+    fn on_generation(&mut self, report: &GenerationReport, candidates: &[CandidateResult]);
+}
+
+impl<F: FnMut(&GenerationReport)> GenerationObserver for F {
+    fn on_generation(&mut self, report: &GenerationReport, _: &[CandidateResult]) {
+        self(report)
+    }
+}
+
+/// The CMA-ES over a [`ParamSpace`] with the staged objective, one generation per
+/// [`Optimizer::step`]; files are the caller's business (see [`run`]).
+#[derive(Debug)]
+pub struct Optimizer {
+    config: RunConfig,
+    space: ParamSpace,
+    es: CmaesState,
+    rng: ChaCha8Rng,
+    fitness: Vec<Vec<f64>>,
+    best: Option<CandidateResult>,
+}
+
+impl Optimizer {
+    /// A fresh run at the base model's parameters.
+    ///
+    /// # Errors
+    /// Invalid settings ([`OptimizeError::InvalidOption`], a parameter-set or model error) or
+    /// a CMA-ES setup error.
+    pub fn new(config: RunConfig) -> Result<Self, OptimizeError> {
+        config.validate()?;
+        let space = config.space()?;
+        let n = space.dim();
+        let lambda = config.lambda.unwrap_or(StrategyParams::default_lambda(n));
+        let params = StrategyParams::new(n, lambda)?;
+        let x0 = space.normalise(&config.base.reflex);
+        let options = CmaesOptions {
+            bounds: Some(space.box_bounds()),
+            ..Default::default()
+        };
+        let es = CmaesState::new(params, &x0, config.sigma0, options)?;
+        Ok(Self {
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            config,
+            space,
+            es,
+            fitness: Vec::new(),
+            best: None,
+        })
+    }
+
+    /// Rebuilds the run of `checkpoint` by replaying its f-values (see [`super::archive`]),
+    /// continuing with `config` (which may ask for more generations).
+    ///
+    /// # Errors
+    /// [`OptimizeError::CheckpointMismatch`] if the settings differ or the replay does not
+    /// reproduce the stored mean and σ; CMA-ES errors.
+    pub fn resume(
+        config: RunConfig,
+        checkpoint: &Checkpoint,
+        path: &Path,
+    ) -> Result<Self, OptimizeError> {
+        let mismatch = |what, checkpoint: String, now: String| OptimizeError::CheckpointMismatch {
+            path: path.display().to_string(),
+            what,
+            checkpoint,
+            now,
+        };
+        if let Some((what, a, b)) = checkpoint.config.difference(&config) {
+            return Err(mismatch(what, a, b));
+        }
+        let mut opt = Self::new(config)?;
+        for bits in &checkpoint.fitness_bits {
+            let f: Vec<f64> = bits.iter().map(|b| f64::from_bits(*b)).collect();
+            let generation = opt.es.ask(&mut opt.rng);
+            opt.es.tell(generation, &f)?;
+            opt.fitness.push(f);
+        }
+        let mean: Vec<u64> = opt.es.mean().iter().map(|v| v.to_bits()).collect();
+        if mean != checkpoint.mean_bits || opt.es.sigma().to_bits() != checkpoint.sigma_bits {
+            return Err(mismatch(
+                "replayed mean and sigma",
+                format!("sigma {}", f64::from_bits(checkpoint.sigma_bits)),
+                format!("sigma {}", opt.es.sigma()),
+            ));
+        }
+        Ok(opt)
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &RunConfig {
+        &self.config
+    }
+    /// The search space.
+    pub fn space(&self) -> &ParamSpace {
+        &self.space
+    }
+    /// The CMA-ES state.
+    pub fn cmaes(&self) -> &CmaesState {
+        &self.es
+    }
+    /// Completed generations.
+    pub fn generation(&self) -> usize {
+        self.fitness.len()
+    }
+    /// The best candidate evaluated in this session (a resumed run starts without one; see
+    /// [`run`] for the best over the whole run).
+    pub fn best(&self) -> Option<&CandidateResult> {
+        self.best.as_ref()
+    }
+
+    /// Why the run is over: the generation budget, or the CMA-ES stopping rules (metrics-spec
+    /// §7.3). Empty while it goes on.
+    pub fn stop(&self) -> Vec<String> {
+        let mut why: Vec<String> = self.es.stop().iter().map(|t| format!("{t:?}")).collect();
+        if self.generation() >= self.config.generations {
+            why.push(format!("generations = {}", self.config.generations));
+        }
+        why
+    }
+
+    /// The model of normalised coordinates `u`.
+    pub fn model_of(&self, u: &[f64]) -> Result<Model, OptimizeError> {
+        self.space.apply(&self.config.base, u)
+    }
+
+    /// Samples, evaluates (in parallel, on the current rayon pool) and tells one generation.
+    /// Returns the results in candidate order.
+    pub fn step(&mut self) -> Result<Vec<CandidateResult>, OptimizeError> {
+        let generation = self.es.ask(&mut self.rng);
+        let results = generation
+            .candidates()
+            .par_iter()
+            .map(|u| self.evaluate(u.as_slice()))
+            .collect::<Result<Vec<_>, _>>()?;
+        let f: Vec<f64> = results.iter().map(|r| r.score.cost).collect();
+        self.es.tell(generation, &f)?;
+        self.fitness.push(f);
+        for r in &results {
+            if self
+                .best
+                .as_ref()
+                .is_none_or(|b| r.score.cost < b.score.cost)
+            {
+                self.best = Some(r.clone());
+            }
+        }
+        Ok(results)
+    }
+
+    fn evaluate(&self, u: &[f64]) -> Result<CandidateResult, OptimizeError> {
+        let model = self.model_of(u)?;
+        let (outcome, score) = evaluate(&model, &self.config.sim, &self.config.objective)?;
+        let values = self.space.values(&model.reflex);
+        Ok(CandidateResult {
+            u: u.to_vec(),
+            params: self.space.names().iter().cloned().zip(values).collect(),
+            outcome,
+            score,
+        })
+    }
+
+    /// The checkpoint of the run so far.
+    pub fn checkpoint(&self, wall_seconds: f64) -> Checkpoint {
+        Checkpoint {
+            version: CHECKPOINT_VERSION,
+            config: self.config.clone(),
+            fitness_bits: self
+                .fitness
+                .iter()
+                .map(|f| f.iter().map(|v| v.to_bits()).collect())
+                .collect(),
+            mean_bits: self.es.mean().iter().map(|v| v.to_bits()).collect(),
+            sigma_bits: self.es.sigma().to_bits(),
+            wall_seconds,
+        }
+    }
+}
+
+/// What [`run`] returns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Generations completed (all sessions).
+    pub generations: usize,
+    /// Evaluations (all sessions).
+    pub evaluations: usize,
+    /// Lowest cost seen (all sessions).
+    pub best_cost: f64,
+    /// The best candidate's record, if it was steady.
+    pub best: Option<ArchiveRecord>,
+    /// Steady candidates in the archive.
+    pub archived: usize,
+    /// Why the run stopped.
+    pub stopped: Vec<String>,
+    /// Wall-clock seconds (all sessions).
+    pub wall_seconds: f64,
+}
+
+/// Runs (or resumes, when `dir` holds a checkpoint) `config` into `dir`: `archive.jsonl` (every
+/// steady candidate), `log.csv` (one row per generation), `checkpoint.json` (after every
+/// generation) and `best.json` (the lowest-cost model, a full parameter file). `observer`
+/// sees every generation.
+///
+/// # Errors
+/// Settings, checkpoint, file and CMA-ES errors; evaluation errors of invalid models.
+pub fn run(
+    config: &RunConfig,
+    dir: &Path,
+    observer: &mut dyn GenerationObserver,
+) -> Result<RunSummary, OptimizeError> {
+    std::fs::create_dir_all(dir).map_err(|e| OptimizeError::io(dir, e))?;
+    let (checkpoint_path, archive_path, log_path, best_path) = (
+        dir.join(CHECKPOINT_FILE),
+        dir.join(ARCHIVE_FILE),
+        dir.join(LOG_FILE),
+        dir.join(BEST_FILE),
+    );
+    let (mut opt, wall_before) = if checkpoint_path.exists() {
+        let c = Checkpoint::load(&checkpoint_path)?;
+        let opt = Optimizer::resume(config.clone(), &c, &checkpoint_path)?;
+        (opt, c.wall_seconds)
+    } else {
+        (Optimizer::new(config.clone())?, 0.0)
+    };
+    let done = opt.generation();
+    Archive::truncate_to(&archive_path, done)?;
+    truncate_log(&log_path, done)?;
+    let previous = if archive_path.exists() {
+        Archive::read(&archive_path)?
+    } else {
+        Vec::new()
+    };
+    let mut archived = previous.len();
+    // The best over all sessions: from the archive for steady ones, the log for the rest.
+    let mut best_record = previous
+        .iter()
+        .min_by(|a, b| a.cost.total_cmp(&b.cost))
+        .cloned();
+    let mut best_cost = opt
+        .fitness
+        .iter()
+        .flatten()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let mut archive = Archive::open(&archive_path)?;
+    let mut log = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&log_path)
+        .map_err(|e| OptimizeError::io(&log_path, e))?;
+    let started = std::time::Instant::now();
+    while opt.stop().is_empty() {
+        let g = opt.generation();
+        let results = opt.step()?;
+        let base_eval = opt.cmaes().evaluations() - results.len();
+        let records: Vec<ArchiveRecord> = results
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.score.stage == Stage::Steady)
+            .filter_map(|(k, r)| {
+                r.outcome.metrics.clone().map(|metrics| ArchiveRecord {
+                    generation: g,
+                    index: k,
+                    evaluation: base_eval + k + 1,
+                    cost: r.score.cost,
+                    stage: r.score.stage,
+                    params: r.params.clone(),
+                    metrics,
+                })
+            })
+            .collect();
+        archive.append(&records)?;
+        archived += records.len();
+        let gen_best = results
+            .iter()
+            .min_by(|a, b| a.score.cost.total_cmp(&b.score.cost))
+            .expect("a generation has candidates");
+        if gen_best.score.cost < best_cost {
+            best_cost = gen_best.score.cost;
+            let model = opt.model_of(&gen_best.u)?;
+            write_atomic(&best_path, &model.to_json())?;
+            best_record = records
+                .iter()
+                .find(|r| r.cost == best_cost && gen_best.score.stage == Stage::Steady)
+                .cloned();
+        }
+        let wall = wall_before + started.elapsed().as_secs_f64();
+        let count = |s: Stage| results.iter().filter(|r| r.score.stage == s).count();
+        let report = GenerationReport {
+            generation: g,
+            evaluations: opt.cmaes().evaluations(),
+            sigma: opt.cmaes().sigma(),
+            gen_best_cost: gen_best.score.cost,
+            gen_best_stage: gen_best.score.stage,
+            gen_best_r2: gen_best.r2(),
+            gen_best_speed_mps: gen_best.speed(),
+            best_cost,
+            best_r2: best_record.as_ref().map(|r| r.metrics.r2),
+            best_speed_mps: best_record.as_ref().map(|r| r.metrics.speed_mps),
+            stages: [
+                count(Stage::Fell),
+                count(Stage::Unsteady),
+                count(Stage::Steady),
+            ],
+            archived,
+            wall_seconds: wall,
+        };
+        use std::io::Write;
+        log.write_all(report.csv().as_bytes())
+            .and_then(|_| log.flush())
+            .map_err(|e| OptimizeError::io(&log_path, e))?;
+        opt.checkpoint(wall).save(&checkpoint_path)?;
+        observer.on_generation(&report, &results);
+    }
+    if !best_path.exists() {
+        // A run resumed after its last generation, or with a zero budget: the start point.
+        write_atomic(&best_path, &config.base.to_json())?;
+    }
+    Ok(RunSummary {
+        generations: opt.generation(),
+        evaluations: opt.cmaes().evaluations(),
+        best_cost,
+        best: best_record,
+        archived,
+        stopped: opt.stop(),
+        wall_seconds: wall_before + started.elapsed().as_secs_f64(),
+    })
+}

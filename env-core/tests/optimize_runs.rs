@@ -1,0 +1,257 @@
+//! Optimisation runs with tiny budgets (issue 4): thread-count independence, checkpoint and
+//! resume, the archive, and the `vpp optimize` command. Walks are short (6 s, analysed from 2 s)
+//! so the whole file stays in CI time.
+
+use std::path::{Path, PathBuf};
+
+use env_core::optimize::archive::{Archive, Checkpoint, ARCHIVE_FILE, CHECKPOINT_FILE, LOG_FILE};
+use env_core::optimize::objective::{Stage, Task};
+use env_core::optimize::run::{run, CandidateResult, GenerationReport, Optimizer, RunConfig};
+use env_core::optimize::OptimizeError;
+use env_core::Model;
+
+/// A fresh, empty directory under the target dir.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("optimize_runs_{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Four candidates of three hip parameters, 6 s walks analysed from 2 s.
+fn tiny(generations: usize) -> RunConfig {
+    let mut c = RunConfig::new(Task::PAPER_MAX_R2);
+    c.params = vec!["k_p".into(), "g_glu".into(), "theta_ref".into()];
+    c.lambda = Some(4);
+    c.sigma0 = 0.01;
+    c.generations = generations;
+    c.seed = 7;
+    c.objective.sim_seconds = 6.0;
+    c.objective.analysis.skip_seconds = 2.0;
+    c
+}
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+/// Every candidate of every generation, for comparing runs.
+#[derive(Default)]
+struct Collect(Vec<CandidateResult>, Vec<GenerationReport>);
+
+impl env_core::optimize::run::GenerationObserver for Collect {
+    fn on_generation(&mut self, report: &GenerationReport, candidates: &[CandidateResult]) {
+        self.0.extend_from_slice(candidates);
+        self.1.push(report.clone());
+    }
+}
+
+fn read(dir: &Path, file: &str) -> String {
+    std::fs::read_to_string(dir.join(file)).unwrap()
+}
+
+#[test]
+fn one_thread_and_two_threads_give_bit_identical_runs() {
+    let (d1, d2) = (scratch("threads1"), scratch("threads2"));
+    let (mut c1, mut c2) = (Collect::default(), Collect::default());
+    let s1 = in_pool(1, || run(&tiny(2), &d1, &mut c1)).unwrap();
+    let s2 = in_pool(2, || run(&tiny(2), &d2, &mut c2)).unwrap();
+    assert_eq!(c1.0.len(), 8);
+    // Bitwise: the candidates, outcomes and costs compare with == on f64.
+    assert_eq!(c1.0, c2.0);
+    assert_eq!(s1.best_cost.to_bits(), s2.best_cost.to_bits());
+    assert_eq!(s1.evaluations, 8);
+    let strip_wall = |dir: &Path| {
+        let mut c = Checkpoint::load(&dir.join(CHECKPOINT_FILE)).unwrap();
+        c.wall_seconds = 0.0;
+        c
+    };
+    assert_eq!(strip_wall(&d1), strip_wall(&d2));
+    assert_eq!(read(&d1, ARCHIVE_FILE), read(&d2, ARCHIVE_FILE));
+    assert_eq!(read(&d1, "best.json"), read(&d2, "best.json"));
+}
+
+#[test]
+fn a_resumed_run_continues_exactly_where_it_stopped() {
+    let (straight, resumed) = (scratch("straight"), scratch("resumed"));
+    let mut all = Collect::default();
+    run(&tiny(2), &straight, &mut all).unwrap();
+    let mut first = Collect::default();
+    run(&tiny(1), &resumed, &mut first).unwrap();
+    // An interrupted second generation left a half-written archive line behind.
+    let partial = format!(
+        "{}\n",
+        read(&resumed, ARCHIVE_FILE).lines().next().unwrap_or("")
+    );
+    if partial.len() > 1 {
+        let fake = partial.replace("\"generation\":0", "\"generation\":1");
+        let text = read(&resumed, ARCHIVE_FILE) + &fake;
+        std::fs::write(resumed.join(ARCHIVE_FILE), text).unwrap();
+    }
+    let mut second = Collect::default();
+    let s = run(&tiny(2), &resumed, &mut second).unwrap();
+    assert_eq!(s.generations, 2);
+    assert_eq!(s.evaluations, 8);
+    assert_eq!(
+        second.0,
+        all.0[4..].to_vec(),
+        "the second generation differs after resume"
+    );
+    assert_eq!(read(&straight, ARCHIVE_FILE), read(&resumed, ARCHIVE_FILE));
+    let rows = |d: &Path| -> Vec<String> {
+        // The wall-clock column differs; compare the rest.
+        read(d, LOG_FILE)
+            .lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect()
+    };
+    assert_eq!(rows(&straight), rows(&resumed));
+    assert_eq!(read(&straight, "best.json"), read(&resumed, "best.json"));
+
+    // Resuming a finished run evaluates nothing more.
+    let mut none = Collect::default();
+    let again = run(&tiny(2), &resumed, &mut none).unwrap();
+    assert!(none.0.is_empty());
+    assert_eq!(again.best_cost.to_bits(), s.best_cost.to_bits());
+}
+
+#[test]
+fn a_checkpoint_of_other_settings_is_refused_with_the_difference() {
+    let dir = scratch("mismatch");
+    let opt = Optimizer::new(tiny(1)).unwrap();
+    opt.checkpoint(0.0)
+        .save(&dir.join(CHECKPOINT_FILE))
+        .unwrap();
+    let mut other = tiny(1);
+    other.seed = 8;
+    let mut ignore = |_: &GenerationReport| {};
+    let e = run(&other, &dir, &mut ignore).unwrap_err();
+    assert!(
+        matches!(e, OptimizeError::CheckpointMismatch { what: "seed", .. }),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains('7') && e.to_string().contains('8'),
+        "{e}"
+    );
+    // A tampered replay is caught by the mean/sigma check.
+    let mut c = Optimizer::new(tiny(1)).unwrap().checkpoint(0.0);
+    c.fitness_bits.push(vec![1.0f64.to_bits(); 4]);
+    let e = Optimizer::resume(tiny(2), &c, &dir.join(CHECKPOINT_FILE)).unwrap_err();
+    assert!(e.to_string().contains("replayed"), "{e}");
+}
+
+#[test]
+fn archive_holds_exactly_the_steady_candidates_and_round_trips() {
+    let dir = scratch("archive");
+    let mut all = Collect::default();
+    run(&tiny(2), &dir, &mut all).unwrap();
+    let records = Archive::read(&dir.join(ARCHIVE_FILE)).unwrap();
+    let steady: Vec<&CandidateResult> = all
+        .0
+        .iter()
+        .filter(|c| c.score.stage == Stage::Steady)
+        .collect();
+    assert_eq!(records.len(), steady.len());
+    for (r, c) in records.iter().zip(steady) {
+        assert_eq!(r.params, c.params);
+        assert_eq!(Some(&r.metrics), c.outcome.metrics.as_ref());
+        assert_eq!(r.cost.to_bits(), c.score.cost.to_bits());
+        assert!(r.cost < 1000.0);
+    }
+    // Writing the records again gives the same file.
+    let copy = dir.join("copy.jsonl");
+    Archive::open(&copy).unwrap().append(&records).unwrap();
+    assert_eq!(read(&dir, ARCHIVE_FILE), read(&dir, "copy.jsonl"));
+    // best.json is a full model file with the best candidate's parameters.
+    let best = Model::load(&dir.join("best.json")).unwrap();
+    let winner = all
+        .0
+        .iter()
+        .min_by(|a, b| a.score.cost.total_cmp(&b.score.cost))
+        .unwrap();
+    for (name, v) in &winner.params {
+        assert_eq!(
+            best.reflex.get(name).unwrap().to_bits(),
+            v.to_bits(),
+            "{name}"
+        );
+    }
+    // Reports: one per generation, counts add up to λ.
+    assert_eq!(all.1.len(), 2);
+    assert!(all.1.iter().all(|g| g.stages.iter().sum::<usize>() == 4));
+}
+
+#[test]
+fn vpp_optimize_writes_the_three_files_and_best_json_evaluates() {
+    let dir = scratch("cli");
+    let vpp = env!("CARGO_BIN_EXE_vpp");
+    let out = std::process::Command::new(vpp)
+        .args([
+            "optimize",
+            "--task",
+            "min_r2",
+            "--generations",
+            "1",
+            "--lambda",
+            "4",
+            "--seconds",
+            "6",
+            "--skip",
+            "2",
+            "--optimize",
+            "k_p,k_d",
+            "--threads",
+            "2",
+            "--seed",
+            "3",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["best.json", ARCHIVE_FILE, LOG_FILE, CHECKPOINT_FILE] {
+        assert!(dir.join(f).exists(), "{f} missing");
+    }
+    assert_eq!(read(&dir, LOG_FILE).lines().count(), 2);
+    let eval = std::process::Command::new(vpp)
+        .args([
+            "evaluate",
+            "--seconds",
+            "6",
+            "--skip",
+            "2",
+            "--json",
+            "--params",
+        ])
+        .arg(dir.join("best.json"))
+        .output()
+        .unwrap();
+    assert!(
+        eval.status.success(),
+        "{}",
+        String::from_utf8_lossy(&eval.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    assert!(v["sim_seconds"].as_f64().unwrap() > 0.0);
+
+    // Bad input is an error message, not a panic.
+    let bad = std::process::Command::new(vpp)
+        .args(["optimize", "--task", "max_r2", "--target-speed=-1", "--out"])
+        .arg(dir.join("bad"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("target_speed") && err.contains("-1"), "{err}");
+}
