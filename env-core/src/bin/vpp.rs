@@ -13,6 +13,7 @@ use env_core::metrics::{
     simulate_with_metrics, stepdown, AnalysisOptions, GaitMetrics, StepDownOptions, StepDownReport,
 };
 use env_core::optimize::objective::Task;
+use env_core::optimize::reproduce::{reproduce, Budget, ReproduceOptions, Summary};
 use env_core::optimize::run::{run, GenerationReport, RunConfig, RunSummary};
 use env_core::optimize::OptimizeError;
 use env_core::sim::{Scheme, StepDownAt, Terrain};
@@ -41,6 +42,9 @@ enum Command {
     /// Optimise reflex parameters with CMA-ES and the staged objective (metrics-spec §5, §7);
     /// resumes from DIR/checkpoint.json when present.
     Optimize(OptimizeArgs),
+    /// The whole study: default gait, both optimisation runs, step-down and collision fraction
+    /// of the archived gaits, DIR/summary.json (paper table and Fig. 4 data).
+    Reproduce(ReproduceArgs),
     /// Print a parameter file.
     Params {
         /// The spec's default column (the authors' Simulink values).
@@ -214,6 +218,32 @@ struct OptimizeArgs {
     /// Output directory: best.json, archive.jsonl, log.csv, checkpoint.json.
     #[arg(long)]
     out: PathBuf,
+    /// No progress lines on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct ReproduceArgs {
+    /// Output directory: non_ip/, ip/ (run directories) and summary.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// `small` (3 generations, 4 gaits), `medium` (40, 20), `full` (300, all) or a number of
+    /// generations per run.
+    #[arg(long, default_value = "small")]
+    budget: String,
+    /// Seed of the non-IP run (the IP run uses seed + 1).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Simulated time per walk (s).
+    #[arg(long, default_value_t = 20.0)]
+    seconds: f64,
+    /// Largest step-down tried per gait (m), in steps of 1 cm.
+    #[arg(long, default_value_t = StepDownOptions::default().max_height)]
+    max_stepdown: f64,
     /// No progress lines on stderr.
     #[arg(long)]
     quiet: bool,
@@ -421,6 +451,54 @@ fn optimize(args: &OptimizeArgs) -> Result<RunSummary, OptimizeError> {
     with_threads(args.threads, || run(&config, &args.out, &mut progress))
 }
 
+fn reproduce_study(args: &ReproduceArgs) -> Result<Summary, OptimizeError> {
+    let options = ReproduceOptions {
+        budget: args.budget.parse::<Budget>()?,
+        seed: args.seed,
+        sim_seconds: args.seconds,
+        stepdown: StepDownOptions {
+            max_height: args.max_stepdown,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut progress = progress_line("reproduce", args.quiet);
+    with_threads(args.threads, || {
+        reproduce(&args.out, &options, &mut progress)
+    })
+}
+
+fn print_summary(s: &Summary) {
+    println!(
+        "{:<8} {:>10} {:>12} {:>10} {:>8} {:>12}",
+        "gait", "R²", "speed (m/s)", "step (m)", "CF", "step-down (m)"
+    );
+    for row in &s.table {
+        match &row.metrics {
+            Some(m) => println!(
+                "{:<8} {:>10.3} {:>12.3} {:>10.3} {:>8.3} {:>12.2}",
+                row.gait,
+                m.r2,
+                m.speed_mps,
+                m.step_length_m,
+                m.collision_fraction,
+                row.max_stepdown_m
+            ),
+            None => println!("{:<8} no steady gait", row.gait),
+        }
+    }
+    if let Some([lo, hi]) = s.archive_r2_range {
+        println!("archive R² range {lo:.3} to {hi:.3} (paper: -835.08 to 0.93)");
+    }
+    println!(
+        "archived {} + {} gaits, {} in Fig. 4; wall time {:.0} s",
+        s.archived[0],
+        s.archived[1],
+        s.fig4.len(),
+        s.wall_seconds
+    );
+}
+
 fn print_run(s: &RunSummary) {
     println!("generations     {}", s.generations);
     println!("evaluations     {}", s.evaluations);
@@ -578,5 +656,6 @@ fn main() -> ExitCode {
         Command::Evaluate(args) => report(evaluate(&args), args.json, print_evaluation),
         Command::Stepdown(args) => report(run_stepdown(&args), args.json, print_stepdown),
         Command::Optimize(args) => report(optimize(&args), false, print_run),
+        Command::Reproduce(args) => report(reproduce_study(&args), false, print_summary),
     }
 }
