@@ -50,6 +50,15 @@ impl env_core::optimize::run::GenerationObserver for Collect {
     }
 }
 
+/// Runs `vpp` with `args` and `path` appended.
+fn vpp(args: &[&str], path: &Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_vpp"))
+        .args(args)
+        .arg(path)
+        .output()
+        .unwrap()
+}
+
 fn read(dir: &Path, file: &str) -> String {
     std::fs::read_to_string(dir.join(file)).unwrap()
 }
@@ -189,69 +198,33 @@ fn archive_holds_exactly_the_steady_candidates_and_round_trips() {
 #[test]
 fn vpp_optimize_writes_the_three_files_and_best_json_evaluates() {
     let dir = scratch("cli");
-    let vpp = env!("CARGO_BIN_EXE_vpp");
-    let out = std::process::Command::new(vpp)
-        .args([
-            "optimize",
-            "--task",
-            "min_r2",
-            "--generations",
-            "1",
-            "--lambda",
-            "4",
-            "--seconds",
-            "6",
-            "--skip",
-            "2",
-            "--optimize",
-            "k_p,k_d",
-            "--threads",
-            "2",
-            "--seed",
-            "3",
-            "--quiet",
-            "--out",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let tiny = "optimize --task min_r2 --generations 1 --lambda 4 --seconds 6 --skip 2 \
+                --optimize k_p,k_d --threads 2 --seed 3 --quiet --out";
+    let out = vpp(&tiny.split_whitespace().collect::<Vec<_>>(), &dir);
+    let stderr = |o: &std::process::Output| String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(out.status.success(), "{}", stderr(&out));
     for f in ["best.json", ARCHIVE_FILE, LOG_FILE, CHECKPOINT_FILE] {
         assert!(dir.join(f).exists(), "{f} missing");
     }
     assert_eq!(read(&dir, LOG_FILE).lines().count(), 2);
-    let eval = std::process::Command::new(vpp)
-        .args([
-            "evaluate",
-            "--seconds",
-            "6",
-            "--skip",
-            "2",
-            "--json",
-            "--params",
-        ])
-        .arg(dir.join("best.json"))
-        .output()
-        .unwrap();
-    assert!(
-        eval.status.success(),
-        "{}",
-        String::from_utf8_lossy(&eval.stderr)
-    );
+    let args = [
+        "evaluate",
+        "--seconds",
+        "6",
+        "--skip",
+        "2",
+        "--json",
+        "--params",
+    ];
+    let eval = vpp(&args, &dir.join("best.json"));
+    assert!(eval.status.success(), "{}", stderr(&eval));
     let v: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
     assert!(v["sim_seconds"].as_f64().unwrap() > 0.0);
 
     // Bad input is an error message, not a panic.
-    let bad = std::process::Command::new(vpp)
-        .args(["optimize", "--task", "max_r2", "--target-speed=-1", "--out"])
-        .arg(dir.join("bad"))
-        .output()
-        .unwrap();
+    let args = ["optimize", "--task", "max_r2", "--target-speed=-1", "--out"];
+    let bad = vpp(&args, &dir.join("bad"));
     assert!(!bad.status.success());
-    let err = String::from_utf8_lossy(&bad.stderr);
+    let err = stderr(&bad);
     assert!(err.contains("target_speed") && err.contains("-1"), "{err}");
 }

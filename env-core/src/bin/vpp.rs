@@ -190,15 +190,8 @@ struct OptimizeArgs {
     /// Generations (a resumed run continues up to this count).
     #[arg(long, default_value_t = 100)]
     generations: usize,
-    /// Seed of the CMA-ES.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Simulated time per walk (s).
-    #[arg(long, default_value_t = 20.0)]
-    seconds: f64,
+    #[command(flatten)]
+    common: RunArgs,
     /// Start of the analysis window (s); the first seconds are aperiodic (model-spec §13).
     #[arg(long, default_value_t = env_core::metrics::gait::DEFAULT_SKIP_SECONDS)]
     skip: f64,
@@ -218,6 +211,20 @@ struct OptimizeArgs {
     /// Output directory: best.json, archive.jsonl, log.csv, checkpoint.json.
     #[arg(long)]
     out: PathBuf,
+}
+
+/// Options shared by `optimize` and `reproduce`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Seed of the CMA-ES (`reproduce`: of the non-IP run; the IP run uses seed + 1).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Simulated time per walk (s).
+    #[arg(long, default_value_t = 20.0)]
+    seconds: f64,
     /// No progress lines on stderr.
     #[arg(long)]
     quiet: bool,
@@ -232,21 +239,11 @@ struct ReproduceArgs {
     /// generations per run.
     #[arg(long, default_value = "small")]
     budget: String,
-    /// Seed of the non-IP run (the IP run uses seed + 1).
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Simulated time per walk (s).
-    #[arg(long, default_value_t = 20.0)]
-    seconds: f64,
     /// Largest step-down tried per gait (m), in steps of 1 cm.
     #[arg(long, default_value_t = StepDownOptions::default().max_height)]
     max_stepdown: f64,
-    /// No progress lines on stderr.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: RunArgs,
 }
 
 /// `vpp evaluate --json`: the `simulate` summary, the headline metrics, and all metrics.
@@ -372,10 +369,10 @@ fn optimize_config(args: &OptimizeArgs) -> Result<RunConfig, OptimizeError> {
     let mut config = RunConfig::new(task);
     config.base = load_model(&args.params)?;
     config.generations = args.generations;
-    config.seed = args.seed;
+    config.seed = args.common.seed;
     config.sigma0 = args.sigma0;
     config.lambda = args.lambda;
-    config.objective.sim_seconds = args.seconds;
+    config.objective.sim_seconds = args.common.seconds;
     config.objective.analysis.skip_seconds = args.skip;
     if let Some(names) = &args.optimize {
         config.params = names.clone();
@@ -447,23 +444,25 @@ fn progress_line(task: &'static str, quiet: bool) -> impl FnMut(&GenerationRepor
 
 fn optimize(args: &OptimizeArgs) -> Result<RunSummary, OptimizeError> {
     let config = optimize_config(args)?;
-    let mut progress = progress_line(config.objective.task.name(), args.quiet);
-    with_threads(args.threads, || run(&config, &args.out, &mut progress))
+    let mut progress = progress_line(config.objective.task.name(), args.common.quiet);
+    with_threads(args.common.threads, || {
+        run(&config, &args.out, &mut progress)
+    })
 }
 
 fn reproduce_study(args: &ReproduceArgs) -> Result<Summary, OptimizeError> {
     let options = ReproduceOptions {
         budget: args.budget.parse::<Budget>()?,
-        seed: args.seed,
-        sim_seconds: args.seconds,
+        seed: args.common.seed,
+        sim_seconds: args.common.seconds,
         stepdown: StepDownOptions {
             max_height: args.max_stepdown,
             ..Default::default()
         },
         ..Default::default()
     };
-    let mut progress = progress_line("reproduce", args.quiet);
-    with_threads(args.threads, || {
+    let mut progress = progress_line("reproduce", args.common.quiet);
+    with_threads(args.common.threads, || {
         reproduce(&args.out, &options, &mut progress)
     })
 }
