@@ -28,6 +28,9 @@ fn tiny(generations: usize) -> RunConfig {
     c.seed = 7;
     c.objective.sim_seconds = 6.0;
     c.objective.analysis.skip_seconds = 2.0;
+    // The start of a walk is not steady by the 0.75 cm rule; a looser test lets such short
+    // walks reach stage 3, so the archive and best.json of these runs are not empty.
+    c.objective.analysis.steadiness.max_range = 0.2;
     c
 }
 
@@ -166,6 +169,7 @@ fn archive_holds_exactly_the_steady_candidates_and_round_trips() {
         .filter(|c| c.score.stage == Stage::Steady)
         .collect();
     assert_eq!(records.len(), steady.len());
+    assert!(!records.is_empty(), "no steady candidate to archive");
     for (r, c) in records.iter().zip(steady) {
         assert_eq!(r.params, c.params);
         assert_eq!(Some(&r.metrics), c.outcome.metrics.as_ref());
