@@ -6,10 +6,11 @@
 //! nothing of either.
 //!
 //! The pipeline follows `shared/docs/design.md`: [`params`] (immutable) <- `body`, `contact`,
-//! `muscle`, `reflex` <- `sim`.
+//! `muscle`, `reflex` <- `sim` <- `metrics`, `env` (the RL environment), `optimize`.
 
 pub mod body;
 pub mod contact;
+pub mod env;
 pub mod error;
 pub mod metrics;
 pub mod muscle;

@@ -17,7 +17,7 @@ use crate::body::{initial_coordinates, Kinematics, Leg, Point};
 use crate::contact::{ContactPoint, FrictionTrigger, Ground};
 use crate::error::ModelError;
 use crate::muscle::leg_geometry;
-use crate::params::{Model, Muscle};
+use crate::params::{Model, Muscle, ReflexParams};
 use crate::reflex::{LegSensors, ReflexState, Sensors};
 pub use dynamics::Subsystems;
 use dynamics::{Evaluation, Plant, StateVec, NM};
@@ -392,6 +392,15 @@ impl Walker {
     /// The derived model constants.
     pub fn plant(&self) -> &Plant {
         &self.plant
+    }
+
+    /// Replace the reflex control values from now on (the RL `reflex` action mode changes them
+    /// between control intervals). Checked against [`ReflexParams::BOUNDS`]; on error nothing
+    /// changes. Nothing is derived from these values, so the plant stays valid.
+    pub fn set_reflex(&mut self, reflex: ReflexParams) -> Result<(), ModelError> {
+        reflex.validate()?;
+        self.plant.model.reflex = reflex;
+        Ok(())
     }
 
     /// Advance by `dt` seconds (rounded to whole steps) or until the walker stops.

@@ -1,0 +1,433 @@
+//! `EnvSpec`: the validated configuration of an RL environment (design.md "Action modes",
+//! "Observations and reward"). JSON/serde in, checked struct out; every error quotes the value.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::error::ModelError;
+use crate::params::{Model, ReflexParams};
+use crate::sim::SimOptions;
+
+/// Errors in an environment configuration or in the values handed to `step`.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SpecError {
+    /// An option is unknown, has the wrong type or is out of range.
+    #[error("invalid env option: {0}")]
+    Option(String),
+    /// The model or simulation options are invalid.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// An action has the wrong length.
+    #[error("action has shape {got:?}, expected {expected:?}")]
+    ActionShape {
+        /// Shape given.
+        got: Vec<usize>,
+        /// Shape expected.
+        expected: Vec<usize>,
+    },
+    /// An action value is NaN or infinite.
+    #[error("action[{index}] = {value} is not finite")]
+    ActionNotFinite {
+        /// Flat index of the value.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
+    /// An action value is outside the action space (and `clip_actions` is off).
+    #[error(
+        "action[{index}] = {value} is outside [{low}, {high}] (set clip_actions=true to clip)"
+    )]
+    ActionOutOfBounds {
+        /// Flat index of the value.
+        index: usize,
+        /// The value.
+        value: f32,
+        /// Lower bound.
+        low: f32,
+        /// Upper bound.
+        high: f32,
+    },
+    /// A call out of protocol (step before reset, step of a finished env without autoreset).
+    #[error("protocol error: {0}")]
+    Protocol(String),
+}
+
+/// What the action means (design.md "Action modes").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionMode {
+    /// 14 values in [-1, 1], scaled by `residual_scale` and added to the reflex stimulations
+    /// (then clipped to [0.01, 1]).
+    #[default]
+    Residual,
+    /// k values in [-1, 1] mapped onto bounds around the defaults of the chosen reflex
+    /// parameters; applied for the control interval that follows.
+    Reflex,
+    /// 14 values in [0, 1]: direct stimulations, reflexes off.
+    Stimulation,
+}
+
+/// The 12 hip-related reflex values of model-spec §9.4 (the default reflex-mode subset):
+/// stance k_p, k_d, θ_ref, S0_BAL, ΔS; swing G_HFL, l_off,HFL, k_lean, G_HAMHFL, l_off,HAM,
+/// G_HAM, G_GLU. UNVERIFIED as the set of Schreff et al. (2023), see the spec.
+pub const HIP_REFLEX_PARAMS: [&str; 12] = [
+    "k_p",
+    "k_d",
+    "theta_ref",
+    "s0_bal",
+    "delta_s",
+    "g_hfl",
+    "l_off_hfl",
+    "k_lean",
+    "g_ham_hfl",
+    "l_off_ham",
+    "g_ham",
+    "g_glu",
+];
+
+/// Weights of the named reward terms. reward = Σ weight · term; see
+/// [`crate::env::RewardTerm`] for each term's definition.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RewardWeights {
+    /// Forward velocity tracking, term in (0, 1]. Default 1.
+    pub velocity: f64,
+    /// Alive bonus, term 1 per control step. Default 0.1.
+    pub alive: f64,
+    /// Effort, term −mean(stimulation²) over the interval and the 14 muscles. Default 0.1.
+    pub effort: f64,
+    /// Per-stride IP R², paid at the left touchdown that closes a stride. Default 0.
+    pub ip_r2: f64,
+    /// Per-stride IP height above the CoM (m), paid like `ip_r2`. Default 0.
+    pub ip_height: f64,
+    /// Paid once on a fall (terminated), term −1. Default 0.
+    pub fall: f64,
+}
+
+impl Default for RewardWeights {
+    fn default() -> Self {
+        Self {
+            velocity: 1.0,
+            alive: 0.1,
+            effort: 0.1,
+            ip_r2: 0.0,
+            ip_height: 0.0,
+            fall: 0.0,
+        }
+    }
+}
+
+/// Gaussian noise added to the initial conditions at every reset (standard deviations). It is
+/// part of the env config, so a seed fully determines an episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ResetNoise {
+    /// Initial forward speed (m/s). Default 0.02.
+    pub speed: f64,
+    /// Each of the six initial joint angles (rad). Default 0.005 (≈ 0.3°).
+    pub joint_angle: f64,
+}
+
+impl Default for ResetNoise {
+    fn default() -> Self {
+        Self {
+            speed: 0.02,
+            joint_angle: 0.005,
+        }
+    }
+}
+
+/// Configuration of one environment; every env of a batch shares it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvSpec {
+    /// Meaning of the action. Default `residual`.
+    pub action_mode: ActionMode,
+    /// Residual mode: stimulation += residual_scale · action. Default 0.5.
+    pub residual_scale: f64,
+    /// Reflex mode: names of the controlled values ([`ReflexParams::NAMES`]). Default
+    /// [`HIP_REFLEX_PARAMS`].
+    pub reflex_params: Vec<String>,
+    /// Reflex mode: action ±1 maps to default·(1 ± reflex_span), within
+    /// [`ReflexParams::BOUNDS`]; 0 maps to the default exactly. Default 0.5.
+    pub reflex_span: f64,
+    /// Reflex mode: explicit `[low, high]` per controlled value (overrides `reflex_span`);
+    /// action −1 → low, 0 → the model's value, +1 → high.
+    pub reflex_bounds: Option<Vec<[f64; 2]>>,
+    /// Clip out-of-bounds actions instead of rejecting them. Default false.
+    pub clip_actions: bool,
+    /// Control interval (s): one `step` advances the walker by this. Default 0.01.
+    pub dt_ctrl: f64,
+    /// Episode time limit (s); reaching it truncates. Default 20.
+    pub max_episode_seconds: f64,
+    /// Velocity target of the reward (m/s). Default 1.25.
+    pub target_speed: f64,
+    /// Width σ of the velocity term exp(−((v − target)/σ)²/2) (m/s). Default 0.25.
+    pub velocity_sigma: f64,
+    /// Reward weights.
+    pub reward: RewardWeights,
+    /// Initial-state noise.
+    pub reset_noise: ResetNoise,
+    /// Append the delayed sensory signals the reflexes see (22 values) to the observation.
+    pub delayed_observation: bool,
+    /// The model (GH2010 defaults).
+    pub model: Model,
+    /// Simulation options; `record_interval` is forced to `None` (nothing is recorded).
+    pub sim: SimOptions,
+}
+
+impl Default for EnvSpec {
+    fn default() -> Self {
+        Self {
+            action_mode: ActionMode::Residual,
+            residual_scale: 0.5,
+            reflex_params: HIP_REFLEX_PARAMS.iter().map(|s| s.to_string()).collect(),
+            reflex_span: 0.5,
+            reflex_bounds: None,
+            clip_actions: false,
+            dt_ctrl: 0.01,
+            max_episode_seconds: 20.0,
+            target_speed: 1.25,
+            velocity_sigma: 0.25,
+            reward: RewardWeights::default(),
+            reset_noise: ResetNoise::default(),
+            delayed_observation: false,
+            model: Model::default(),
+            sim: SimOptions {
+                record_interval: None,
+                ..SimOptions::default()
+            },
+        }
+    }
+}
+
+/// The checked, derived form of an [`EnvSpec`]: what `Env` runs on.
+#[derive(Clone, Debug)]
+pub struct ValidSpec {
+    /// The configuration as given (with `sim.record_interval = None`).
+    pub spec: EnvSpec,
+    /// Reflex mode: flat indices into [`ReflexParams::NAMES`].
+    pub reflex_index: Vec<usize>,
+    /// Reflex mode: `[low, default, high]` of each controlled value.
+    pub reflex_map: Vec<[f64; 3]>,
+    /// Internal steps per control interval.
+    pub substeps: u64,
+    /// Control steps per episode.
+    pub max_steps: u64,
+}
+
+fn opt_err(msg: String) -> SpecError {
+    SpecError::Option(msg)
+}
+
+impl EnvSpec {
+    /// Parse a JSON object of options (unknown keys are rejected, naming the key).
+    pub fn from_json(text: &str) -> Result<Self, SpecError> {
+        serde_json::from_str(text).map_err(|e| opt_err(e.to_string()))
+    }
+
+    /// JSON form of this spec.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("EnvSpec serialises")
+    }
+
+    /// Check every value and derive the runtime constants.
+    pub fn validate(mut self) -> Result<ValidSpec, SpecError> {
+        self.sim.record_interval = None;
+        self.model.validate()?;
+        // Walker::new validates the options; build one to surface errors early.
+        crate::sim::Walker::new(self.model.clone(), self.sim.clone())?;
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(opt_err(format!("{name} = {v} must be finite and > 0")))
+            }
+        };
+        pos("dt_ctrl", self.dt_ctrl)?;
+        pos("max_episode_seconds", self.max_episode_seconds)?;
+        pos("velocity_sigma", self.velocity_sigma)?;
+        let substeps = (self.dt_ctrl / self.sim.step).round();
+        if substeps < 1.0 || ((substeps * self.sim.step) - self.dt_ctrl).abs() > 1e-9 * self.dt_ctrl
+        {
+            return Err(opt_err(format!(
+                "dt_ctrl = {} s must be a whole multiple of the integration step {} s",
+                self.dt_ctrl, self.sim.step
+            )));
+        }
+        if self.dt_ctrl > 1.0 {
+            return Err(opt_err(format!(
+                "dt_ctrl = {} s must be <= 1 s",
+                self.dt_ctrl
+            )));
+        }
+        let max_steps = (self.max_episode_seconds / self.dt_ctrl).round().max(1.0) as u64;
+        if !(self.residual_scale.is_finite() && (0.0..=1.0).contains(&self.residual_scale)) {
+            return Err(opt_err(format!(
+                "residual_scale = {} must be in [0, 1]",
+                self.residual_scale
+            )));
+        }
+        if !(self.target_speed.is_finite() && (0.0..=5.0).contains(&self.target_speed)) {
+            return Err(opt_err(format!(
+                "target_speed = {} m/s must be in [0, 5]",
+                self.target_speed
+            )));
+        }
+        let w = &self.reward;
+        for (name, v) in [
+            ("velocity", w.velocity),
+            ("alive", w.alive),
+            ("effort", w.effort),
+            ("ip_r2", w.ip_r2),
+            ("ip_height", w.ip_height),
+            ("fall", w.fall),
+        ] {
+            if !v.is_finite() {
+                return Err(opt_err(format!("reward.{name} = {v} must be finite")));
+            }
+        }
+        let n = &self.reset_noise;
+        for (name, v) in [("speed", n.speed), ("joint_angle", n.joint_angle)] {
+            if !(v.is_finite() && (0.0..=0.5).contains(&v)) {
+                return Err(opt_err(format!(
+                    "reset_noise.{name} = {v} must be in [0, 0.5]"
+                )));
+            }
+        }
+        let (reflex_index, reflex_map) = self.reflex_mapping()?;
+        Ok(ValidSpec {
+            spec: self,
+            reflex_index,
+            reflex_map,
+            substeps: substeps as u64,
+            max_steps,
+        })
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn reflex_mapping(&self) -> Result<(Vec<usize>, Vec<[f64; 3]>), SpecError> {
+        if self.reflex_params.is_empty() {
+            return Err(opt_err("reflex_params must name at least one value".into()));
+        }
+        let mut index = Vec::with_capacity(self.reflex_params.len());
+        for name in &self.reflex_params {
+            let i = ReflexParams::index_of(name)?;
+            if index.contains(&i) {
+                return Err(opt_err(format!("reflex_params names {name:?} twice")));
+            }
+            index.push(i);
+        }
+        if !(self.reflex_span.is_finite() && self.reflex_span >= 0.0) {
+            return Err(opt_err(format!(
+                "reflex_span = {} must be finite and >= 0",
+                self.reflex_span
+            )));
+        }
+        if let Some(b) = &self.reflex_bounds {
+            if b.len() != index.len() {
+                return Err(opt_err(format!(
+                    "reflex_bounds has {} pairs for {} reflex_params",
+                    b.len(),
+                    index.len()
+                )));
+            }
+        }
+        let defaults = self.model.reflex.to_vec();
+        let map = index
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| {
+                let d = defaults[i];
+                let [glo, ghi] = ReflexParams::BOUNDS[i];
+                let [lo, hi] = match &self.reflex_bounds {
+                    Some(b) => b[k],
+                    None => {
+                        let a = d * (1.0 - self.reflex_span);
+                        let b = d * (1.0 + self.reflex_span);
+                        [a.min(b).max(glo), a.max(b).min(ghi)]
+                    }
+                };
+                let name = ReflexParams::NAMES[i];
+                if !(lo.is_finite()
+                    && hi.is_finite()
+                    && glo <= lo
+                    && lo <= d
+                    && d <= hi
+                    && hi <= ghi)
+                {
+                    return Err(opt_err(format!(
+                        "reflex bounds of {name} = [{lo}, {hi}] must contain its value {d} and \
+                         lie within [{glo}, {ghi}]"
+                    )));
+                }
+                Ok([lo, d, hi])
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok((index, map))
+    }
+}
+
+impl ValidSpec {
+    /// Action length.
+    pub fn action_dim(&self) -> usize {
+        match self.spec.action_mode {
+            ActionMode::Residual | ActionMode::Stimulation => crate::sim::dynamics::NM,
+            ActionMode::Reflex => self.reflex_index.len(),
+        }
+    }
+
+    /// Action bounds `(low, high)`, the same for every component.
+    pub fn action_bounds(&self) -> (f32, f32) {
+        match self.spec.action_mode {
+            ActionMode::Stimulation => (0.0, 1.0),
+            _ => (-1.0, 1.0),
+        }
+    }
+
+    /// Observation length.
+    pub fn obs_dim(&self) -> usize {
+        crate::env::observation::obs_dim(self.spec.delayed_observation)
+    }
+
+    /// Check one env's action (length, finiteness, bounds) without touching any state.
+    pub fn check_action(&self, action: &[f32]) -> Result<(), SpecError> {
+        let n = self.action_dim();
+        if action.len() != n {
+            return Err(SpecError::ActionShape {
+                got: vec![action.len()],
+                expected: vec![n],
+            });
+        }
+        let (low, high) = self.action_bounds();
+        for (index, &value) in action.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(SpecError::ActionNotFinite { index, value });
+            }
+            if !self.spec.clip_actions && !(low..=high).contains(&value) {
+                return Err(SpecError::ActionOutOfBounds {
+                    index,
+                    value,
+                    low,
+                    high,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Reflex mode: the reflex values an action selects (action clipped to [−1, 1]).
+    pub fn reflex_from_action(&self, base: &ReflexParams, action: &[f32]) -> ReflexParams {
+        let mut v = base.to_vec();
+        for ((&i, &[lo, d, hi]), &a) in self.reflex_index.iter().zip(&self.reflex_map).zip(action) {
+            let a = f64::from(a).clamp(-1.0, 1.0);
+            v[i] = if a < 0.0 {
+                d + a * (d - lo)
+            } else {
+                d + a * (hi - d)
+            };
+        }
+        // In bounds by construction of reflex_map.
+        ReflexParams::from_slice(&v).unwrap_or_else(|_| base.clone())
+    }
+}
