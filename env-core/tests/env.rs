@@ -241,6 +241,8 @@ fn walking_reports_stride_r2() {
     let g = env.gait_stats();
     assert!(g.mean_speed > 0.8 && g.mean_speed < 2.0, "{g:?}");
     assert!(g.mean_step_length > 0.4, "{g:?}");
+    assert!(g.mean_cf > 0.0 && g.mean_cf < 1.0, "{g:?}");
+    assert!(g.mean_r2.is_finite(), "{g:?}");
 }
 
 fn batch_trace(n: usize, threads: Option<usize>, mode: AutoresetMode) -> Vec<f64> {

@@ -25,7 +25,7 @@ pub enum AutoresetMode {
 }
 
 /// Number of gait statistics per env in [`BatchBuffers::gait`].
-pub const GAIT_STATS: usize = 6;
+pub const GAIT_STATS: usize = 8;
 /// Names of the columns of [`BatchBuffers::gait`].
 pub const GAIT_STAT_NAMES: [&str; GAIT_STATS] = [
     "stride_r2",
@@ -34,6 +34,8 @@ pub const GAIT_STAT_NAMES: [&str; GAIT_STATS] = [
     "mean_r2",
     "mean_speed",
     "mean_step_length",
+    "stride_cf",
+    "mean_cf",
 ];
 
 /// The outputs of the last `reset`/`step`, one row per env. Allocated once.
@@ -101,6 +103,8 @@ impl Default for EnvOut {
                 mean_r2: f64::NAN,
                 mean_speed: f64::NAN,
                 mean_step_length: f64::NAN,
+                stride_cf: f64::NAN,
+                mean_cf: f64::NAN,
             },
         }
     }
@@ -342,6 +346,8 @@ impl BatchEnv {
                 g.mean_r2,
                 g.mean_speed,
                 g.mean_step_length,
+                g.stride_cf,
+                g.mean_cf,
             ]);
         }
     }

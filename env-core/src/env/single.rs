@@ -10,7 +10,7 @@ use rand_distr::{Distribution, Normal};
 use super::observation;
 use super::spec::{ActionMode, SpecError, ValidSpec};
 use crate::body::{Leg, Point};
-use crate::metrics::{ip_r2, IpMethod};
+use crate::metrics::{collision_angles, ip_r2, CollisionWeighting, IpMethod};
 use crate::params::{Model, ReflexParams};
 use crate::sim::dynamics::NM;
 use crate::sim::{FallReason, Status, Walker};
@@ -109,6 +109,11 @@ pub struct GaitStats {
     pub mean_speed: f64,
     /// Mean step length at touchdown (ankle to ankle) this episode (m, NaN if none).
     pub mean_step_length: f64,
+    /// Collision fraction (metrics-spec §3.2) of the last completed stride, from total GRF and
+    /// CoM velocity sampled at the control rate (NaN before the first).
+    pub stride_cf: f64,
+    /// Mean collision fraction over the episode's strides (NaN if none).
+    pub mean_cf: f64,
 }
 
 /// What one step produced (apart from the observation, written into the caller's buffer).
@@ -135,6 +140,8 @@ struct StrideSamples {
     cop_z: Vec<f64>,
     fx: Vec<f64>,
     fz: Vec<f64>,
+    /// Total GRF and CoM velocity of every control step of the stride (collision fraction).
+    total: [Vec<f64>; 4],
 }
 
 impl StrideSamples {
@@ -143,6 +150,7 @@ impl StrideSamples {
         self.cop_z.clear();
         self.fx.clear();
         self.fz.clear();
+        self.total.iter_mut().for_each(Vec::clear);
     }
 }
 
@@ -158,6 +166,8 @@ pub struct Env {
     stats: GaitStats,
     r2_sum: f64,
     r2_n: u32,
+    cf_sum: f64,
+    cf_n: u32,
     speed_sum: f64,
     step_len_sum: f64,
     step_len_n: u32,
@@ -179,6 +189,8 @@ impl Env {
             stats: GaitStats::empty(),
             r2_sum: 0.0,
             r2_n: 0,
+            cf_sum: 0.0,
+            cf_n: 0,
             speed_sum: 0.0,
             step_len_sum: 0.0,
             step_len_n: 0,
@@ -228,6 +240,8 @@ impl Env {
         self.stats = GaitStats::empty();
         self.r2_sum = 0.0;
         self.r2_n = 0;
+        self.cf_sum = 0.0;
+        self.cf_n = 0;
         self.speed_sum = 0.0;
         self.step_len_sum = 0.0;
         self.step_len_n = 0;
@@ -373,7 +387,16 @@ impl Env {
         self.speed_sum += vx;
         self.stats.mean_speed = self.speed_sum / self.steps as f64;
         let contacts = w.leg_contacts();
-        let (com, _) = w.plant().skeleton.com(&ev.kin);
+        let (com, com_vel) = w.plant().skeleton.com(&ev.kin);
+        let grf: Vector2<f64> = ev.contact_force.iter().sum();
+        for (buf, v) in self
+            .stride
+            .total
+            .iter_mut()
+            .zip([grf.x, grf.y, com_vel.x, com_vel.y])
+        {
+            buf.push(v);
+        }
         if contacts[0] != contacts[1] {
             let leg = if contacts[0] { 0 } else { 1 };
             let (h, b) = (ev.contact_force[2 * leg], ev.contact_force[2 * leg + 1]);
@@ -405,6 +428,15 @@ impl Env {
                         Ok(f) if f.r2.r2.is_finite() => (f.r2.r2, f.ip_z),
                         _ => (f64::NAN, f64::NAN),
                     };
+                    let [gx, gz, vx, vz] = &s.total;
+                    let cf = collision_angles(gx, gz, vx, vz, CollisionWeighting::default())
+                        .map_or(f64::NAN, |c| c.collision_fraction);
+                    self.stats.stride_cf = cf;
+                    if cf.is_finite() {
+                        self.cf_sum += cf;
+                        self.cf_n += 1;
+                        self.stats.mean_cf = self.cf_sum / f64::from(self.cf_n);
+                    }
                     self.stats.strides += 1;
                     self.stats.stride_r2 = r2;
                     self.stats.stride_ip_height = height;
@@ -436,6 +468,8 @@ impl GaitStats {
             mean_r2: f64::NAN,
             mean_speed: f64::NAN,
             mean_step_length: f64::NAN,
+            stride_cf: f64::NAN,
+            mean_cf: f64::NAN,
         }
     }
 }

@@ -1,0 +1,193 @@
+//! `simulate`, metrics and parameter sets for Python: thin conversions around `env_core`.
+
+use env_core::metrics::{collision_angles, ip_r2, CollisionWeighting, IpMethod};
+use env_core::params::ReflexParams;
+use env_core::sim::Terrain;
+use env_core::{Model, SimOptions, Walker};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{catch, guard, metrics_err, model_err, py_err};
+
+fn model_from(params_json: Option<&str>) -> PyResult<Model> {
+    match params_json {
+        None => Ok(Model::default()),
+        Some(t) => {
+            let m = Model::from_json(t).map_err(|e| model_err(&e))?;
+            m.validate().map_err(|e| model_err(&e))?;
+            Ok(m)
+        }
+    }
+}
+
+/// The GH2010 default parameter set as JSON.
+#[pyfunction]
+pub fn default_params_json() -> String {
+    Model::default().to_json()
+}
+
+/// Parse and validate a parameter set (missing keys take defaults); returns the full set as JSON.
+#[pyfunction]
+pub fn check_params_json(text: &str) -> PyResult<String> {
+    guard(|| Ok(model_from(Some(text))?.to_json()))
+}
+
+/// Reflex parameter names (flat order) and their bounds.
+#[pyfunction]
+pub fn reflex_params() -> (Vec<&'static str>, Vec<[f64; 2]>) {
+    (ReflexParams::NAMES.to_vec(), ReflexParams::BOUNDS.to_vec())
+}
+
+/// Simulate the reflex walker. Returns (dict of numpy arrays, summary JSON, events list).
+#[pyfunction]
+#[pyo3(signature = (params_json = None, seconds = 20.0, terrain_json = "\"flat\"", record_interval = 1e-3))]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    params_json: Option<&str>,
+    seconds: f64,
+    terrain_json: &str,
+    record_interval: f64,
+) -> PyResult<(Bound<'py, PyDict>, String)> {
+    guard(|| {
+        if !(seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0) {
+            return Err(py_err(
+                "ConfigError",
+                format!("seconds = {seconds} must be in (0, 3600]"),
+            ));
+        }
+        let model = model_from(params_json)?;
+        let terrain: Terrain = serde_json::from_str(terrain_json)
+            .map_err(|e| py_err("ConfigError", format!("terrain {terrain_json}: {e}")))?;
+        let opts = SimOptions {
+            record_interval: Some(record_interval),
+            terrain,
+            ..SimOptions::default()
+        };
+        let mut w = Walker::new(model, opts).map_err(|e| model_err(&e))?;
+        let summary = py
+            .detach(|| catch(|| w.run(seconds)))
+            .map_err(|p| py_err("InternalError", format!("Rust panic: {p}")))?;
+        let t = w.trajectory();
+        let d = PyDict::new(py);
+        d.set_item("time", PyArray1::from_slice(py, &t.time))?;
+        macro_rules! put {
+            ($($name:ident),*) => {$(
+                let flat: Vec<_> = t.$name.iter().flat_map(|r| r.iter().copied()).collect();
+                let cols = t.$name.first().map_or(1, |r| r.len());
+                d.set_item(
+                    stringify!($name),
+                    PyArray1::from_slice(py, &flat).reshape([t.$name.len(), cols])?,
+                )?;
+            )*};
+        }
+        put!(
+            q,
+            qd,
+            com,
+            com_vel,
+            hip,
+            contact_pos,
+            contact_force,
+            contact,
+            sliding,
+            grf,
+            cop,
+            stance,
+            activation,
+            stimulation,
+            fibre_length,
+            mtu_force
+        );
+        let ev: Vec<(f64, usize, bool)> = w
+            .events()
+            .iter()
+            .map(|e| (e.time, e.leg.index(), e.touchdown))
+            .collect();
+        d.set_item("events", ev)?;
+        let json =
+            serde_json::to_string(&summary).map_err(|e| py_err("InternalError", e.to_string()))?;
+        Ok((d, json))
+    })
+}
+
+fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
+    a.as_slice().map_err(|_| {
+        py_err(
+            "MetricsError",
+            format!("{name} must be a contiguous 1-D float64 array"),
+        )
+    })
+}
+
+/// IP and R² of force lines (metrics-spec §2.2-2.4); positions relative to the CoM.
+#[pyfunction]
+#[pyo3(signature = (cop_x, cop_z, force_x, force_z, method = "vielemeyer"))]
+pub fn ip_r2_py(
+    cop_x: PyReadonlyArray1<'_, f64>,
+    cop_z: PyReadonlyArray1<'_, f64>,
+    force_x: PyReadonlyArray1<'_, f64>,
+    force_z: PyReadonlyArray1<'_, f64>,
+    method: &str,
+) -> PyResult<(f64, f64, f64)> {
+    guard(|| {
+        let m = match method {
+            "vielemeyer" => IpMethod::default(),
+            "lsq" => IpMethod::LeastSquares,
+            other => {
+                return Err(py_err(
+                    "ConfigError",
+                    format!("method = {other:?} must be \"vielemeyer\" or \"lsq\""),
+                ))
+            }
+        };
+        let f = ip_r2(
+            slice("cop_x", &cop_x)?,
+            slice("cop_z", &cop_z)?,
+            slice("force_x", &force_x)?,
+            slice("force_z", &force_z)?,
+            m,
+        )
+        .map_err(metrics_err)?;
+        Ok((f.ip_x, f.ip_z, f.r2.r2))
+    })
+}
+
+/// Collision fraction CF = Φ/(Θ+Λ) (metrics-spec §3.2) of total GRF and CoM velocity samples.
+#[pyfunction]
+#[pyo3(signature = (force_x, force_z, vel_x, vel_z, weighting = "force_times_speed"))]
+pub fn collision_fraction_py(
+    force_x: PyReadonlyArray1<'_, f64>,
+    force_z: PyReadonlyArray1<'_, f64>,
+    vel_x: PyReadonlyArray1<'_, f64>,
+    vel_z: PyReadonlyArray1<'_, f64>,
+    weighting: &str,
+) -> PyResult<f64> {
+    guard(|| {
+        let w = match weighting {
+            "force_times_speed" => CollisionWeighting::ForceTimesSpeed,
+            "uniform" => CollisionWeighting::Uniform,
+            other => {
+                return Err(py_err(
+                    "ConfigError",
+                    format!("weighting = {other:?} must be \"force_times_speed\" or \"uniform\""),
+                ))
+            }
+        };
+        let c = collision_angles(
+            slice("force_x", &force_x)?,
+            slice("force_z", &force_z)?,
+            slice("vel_x", &vel_x)?,
+            slice("vel_z", &vel_z)?,
+            w,
+        )
+        .map_err(metrics_err)?;
+        Ok(c.collision_fraction)
+    })
+}
+
+/// Panics on purpose, to test that a Rust panic becomes `InternalError`.
+#[pyfunction]
+pub fn _panic_for_tests() -> PyResult<()> {
+    guard(|| panic!("deliberate test panic"))
+}

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Creates the project's Python venv (.venv at the repo root, gitignored), installs the test and
+# training dependencies from PyPI, and builds the py-gym extension in release mode into it.
+#
+#   scripts/python-env.sh            # venv + deps + `maturin develop --release`
+#   VPP_LEAN=1 scripts/python-env.sh # skip stable-baselines3/torch (~2.8 GB of CUDA wheels)
+#
+# Prints the venv's python path last, so callers can do: PY=$(scripts/python-env.sh | tail -1).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV="${VPP_VENV:-.venv}"
+PYTHON="${PYTHON:-python3}"
+
+if [ ! -x "$VENV/bin/python" ]; then
+    echo "== creating $VENV" >&2
+    "$PYTHON" -m venv "$VENV"
+fi
+PY="$VENV/bin/python"
+export VIRTUAL_ENV="$PWD/$VENV"
+export PATH="$VIRTUAL_ENV/bin:$PATH"
+
+need() { "$PY" -c "import $1" 2>/dev/null; }
+pkgs=()
+need maturin 2>/dev/null || "$PY" -m maturin --version >/dev/null 2>&1 || pkgs+=("maturin>=1.9,<2")
+need gymnasium || pkgs+=("gymnasium==1.4.*")
+need pytest || pkgs+=("pytest")
+need numpy || pkgs+=("numpy")
+if [ -z "${VPP_LEAN:-}" ]; then
+    # SB3 pulls torch; PyPI has only the CUDA build (stack-notes §6): ~2 min, 5.5 GB.
+    need stable_baselines3 || pkgs+=("stable-baselines3==2.9.*" "tensorboard")
+fi
+if [ ${#pkgs[@]} -gt 0 ]; then
+    echo "== pip install ${pkgs[*]}" >&2
+    "$PY" -m pip install -q --disable-pip-version-check "${pkgs[@]}" >&2
+fi
+
+echo "== maturin develop --release (py-gym)" >&2
+export PYO3_PYTHON="$PWD/$PY"
+(cd py-gym && "$VIRTUAL_ENV/bin/maturin" develop --release --quiet >&2)
+echo "$PWD/$PY"
