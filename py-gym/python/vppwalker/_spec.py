@@ -1,0 +1,48 @@
+"""Keyword arguments -> the EnvSpec JSON the Rust core validates; action conversion."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import params as _params
+from .errors import ActionError, ActionTypeError, ConfigError
+
+
+def _plain(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+
+
+def spec_json(kwargs: Mapping[str, Any], max_episode_steps: int | None = None) -> str:
+    """Build the spec JSON. ``params`` (dict, JSON text or path) becomes the model;
+    ``max_episode_steps`` overrides ``max_episode_seconds`` (steps x ``dt_ctrl``)."""
+    spec = dict(kwargs)
+    p = spec.pop("params", None)
+    if p is not None:
+        spec["model"] = _params.load(p)
+    if max_episode_steps is not None:
+        if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps <= 0:
+            raise ConfigError(f"max_episode_steps = {max_episode_steps!r} must be a positive int")
+        spec["max_episode_seconds"] = int(max_episode_steps) * float(spec.get("dt_ctrl", 0.01))
+    try:
+        return json.dumps(spec, default=_plain, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"env options are not plain numbers/strings/lists/dicts: {e}") from None
+
+
+def as_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A C-contiguous float32 copy of ``actions`` with exactly ``shape``."""
+    arr = np.asarray(actions)
+    if arr.dtype.kind != "f":
+        raise ActionTypeError(
+            f"actions must have a floating dtype (float32 preferred), got {arr.dtype}"
+        )
+    if arr.shape != shape:
+        raise ActionError(f"actions have shape {arr.shape}, expected {shape}")
+    return np.ascontiguousarray(arr, dtype=np.float32)

@@ -1,0 +1,114 @@
+"""``VppWalkerEnv``: one walker as a ``gymnasium.Env`` (registered as ``VppWalker-v0``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _core, render as _render
+from ._spec import as_actions, spec_json
+from .errors import ConfigError
+
+__all__ = ["VppWalkerEnv"]
+
+_REASONS = _core.end_reason_names()
+_TERMS = _core.reward_term_names()
+_GAIT = _core.gait_stat_names()
+_GRAVITY = 9.81
+
+
+def spaces_of(core: Any) -> tuple[spaces.Box, spaces.Box]:
+    """Single-env observation and action spaces of a core BatchEnv."""
+    obs = spaces.Box(-np.inf, np.inf, shape=(core.obs_dim,), dtype=np.float32)
+    low, high = core.action_bounds
+    act = spaces.Box(np.float32(low), np.float32(high), shape=(core.act_dim,), dtype=np.float32)
+    return obs, act
+
+
+def check_render_mode(render_mode: str | None) -> None:
+    if render_mode not in (None, "rgb_array"):
+        raise ConfigError(f"render_mode = {render_mode!r} must be None or 'rgb_array'")
+
+
+def render_env(core: Any, i: int, body_weight: float) -> np.ndarray:
+    points, forces, edge, drop = core.pose(i)
+    return _render.draw(points, forces, body_weight, edge, drop)
+
+
+class VppWalkerEnv(gym.Env[np.ndarray, np.ndarray]):
+    """The Geyer & Herr (2010) reflex walker as a Gymnasium environment.
+
+    Every keyword is an EnvSpec option (see the README), e.g. ``action_mode="residual" |
+    "reflex" | "stimulation"``, ``residual_scale``, ``reflex_params``, ``dt_ctrl``,
+    ``max_episode_seconds``, ``target_speed``, ``reward={"velocity": 1, ...}``,
+    ``reset_noise={"speed": ..., "joint_angle": ...}``, ``delayed_observation``, and
+    ``params`` (a parameter dict, JSON text or file). Unknown keywords raise ConfigError.
+
+    The observation is float32 with the layout ``obs_version`` documents (``obs_names``);
+    ``info["reward_terms"]`` holds the unweighted reward terms, and when an episode ends
+    ``info["reason"]`` says why (a fall terminates; the time limit or divergence truncates).
+
+    >>> import gymnasium as gym, vppwalker
+    >>> env = gym.make("VppWalker-v0", max_episode_seconds=0.05)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, obs.dtype
+    ((85,), dtype('float32'))
+    >>> obs, r, term, trunc, info = env.step(env.action_space.sample() * 0)
+    >>> sorted(info["reward_terms"])[:3]
+    ['alive', 'effort', 'fall']
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, max_episode_steps: int | None = None, **kwargs: Any) -> None:
+        check_render_mode(render_mode)
+        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), 1, "disabled", 1)
+        self.observation_space, self.action_space = spaces_of(self._core)
+        self.render_mode = render_mode
+        self.obs_names: list[str] = list(self._core.obs_names())
+        self.obs_version: int = self._core.obs_version
+        self.dt: float = self._core.dt
+        self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.dt)))
+        self._body_weight = _body_weight(self._core)
+        self._seeded = False
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is None and not self._seeded:
+            seed = int(self.np_random.integers(0, 2**63 - 1))
+        if seed is not None:
+            self._seeded = True
+        obs = self._core.reset(seed=None if seed is None else int(seed))
+        return obs[0], {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a = as_actions(action, (self._core.act_dim,))
+        obs, rew, term, trunc = self._core.step(a[None, :])
+        info: dict[str, Any] = {"reward_terms": dict(zip(_TERMS, self._core.terms()[0].tolist()))}
+        if self._core.stride_done()[0]:
+            g = dict(zip(_GAIT, self._core.gait()[0].tolist()))
+            info["stride"] = {"r2": g["stride_r2"], "ip_height": g["stride_ip_height"], "cf": g["stride_cf"]}
+        if term[0] or trunc[0]:
+            info["reason"] = _REASONS[int(self._core.reason()[0])]
+            info["gait"] = _finite(dict(zip(_GAIT, self._core.gait()[0].tolist())))
+        return obs[0], float(rew[0]), bool(term[0]), bool(trunc[0]), info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        return render_env(self._core, 0, self._body_weight)
+
+
+def _finite(d: dict[str, float]) -> dict[str, float]:
+    return {k: v for k, v in d.items() if np.isfinite(v)}
+
+
+def _body_weight(core: Any) -> float:
+    import json
+
+    body = json.loads(core.spec_json())["model"]["body"]
+    mass = body["foot_mass"] * 2 + body["shank_mass"] * 2 + body["thigh_mass"] * 2 + body["hat_mass"]
+    return float(mass) * _GRAVITY

@@ -1,0 +1,142 @@
+"""``VppWalkerVectorEnv``: the native Rust-batched ``gymnasium.vector.VectorEnv``.
+
+``gym.make_vec("VppWalker-v0", num_envs=N, vectorization_mode="vector_entry_point")`` builds
+it. Env i is seeded with ``seed + i``; the step runs in Rust with the GIL released, over
+rayon when ``num_threads`` is not 1; results do not depend on the thread count.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import _core
+from ._spec import as_actions, spec_json
+from .envs import _body_weight, check_render_mode, render_env, spaces_of
+from .errors import ConfigError
+
+__all__ = ["VppWalkerVectorEnv"]
+
+_REASONS = _core.end_reason_names()
+_TERMS = _core.reward_term_names()
+_GAIT = _core.gait_stat_names()
+_MODES = {
+    AutoresetMode.NEXT_STEP: "next_step",
+    AutoresetMode.SAME_STEP: "same_step",
+    AutoresetMode.DISABLED: "disabled",
+}
+
+
+def _mode(m: Any) -> AutoresetMode:
+    if isinstance(m, AutoresetMode):
+        return m
+    for k in AutoresetMode:
+        if isinstance(m, str) and m.lower().replace("_", "") in (k.value.lower(), k.name.lower().replace("_", "")):
+            return k
+    raise ConfigError(f"autoreset_mode = {m!r} must be an AutoresetMode or one of 'next_step', 'same_step', 'disabled'")
+
+
+class VppWalkerVectorEnv(VectorEnv):
+    """N walkers batched in Rust. Keywords as for ``VppWalkerEnv``, plus ``num_envs``,
+    ``autoreset_mode`` (``AutoresetMode`` or name; default NEXT_STEP), ``num_threads`` (None =
+    all cores, 1 = sequential) and ``info_terms`` (put the reward terms into ``info`` every
+    step; default True).
+
+    ``info`` is a dict of arrays with ``_key`` masks: ``reward_terms`` (every step),
+    ``reason`` (where an episode ended), ``episode`` ({"r", "l"}) and ``gait`` at episode
+    ends, and in SAME_STEP mode ``final_obs`` / ``final_info``.
+
+    >>> import gymnasium as gym, vppwalker
+    >>> envs = gym.make_vec("VppWalker-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    >>> obs, info = envs.reset(seed=1)
+    >>> obs.shape
+    (2, 85)
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        autoreset_mode: Any = AutoresetMode.NEXT_STEP,
+        num_threads: int | None = None,
+        render_mode: str | None = None,
+        info_terms: bool = True,
+        **kwargs: Any,
+    ) -> None:
+        check_render_mode(render_mode)
+        mode = _mode(autoreset_mode)
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool):
+            raise ConfigError(f"num_envs = {num_envs!r} must be an int")
+        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), int(num_envs), _MODES[mode], num_threads)
+        self.num_envs = int(num_envs)
+        self.single_observation_space, self.single_action_space = spaces_of(self._core)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.render_mode = render_mode
+        self.dt: float = self._core.dt
+        self.metadata = {"autoreset_mode": mode, "render_modes": ["rgb_array"], "render_fps": int(round(1 / self.dt))}
+        self.obs_names: list[str] = list(self._core.obs_names())
+        self.obs_version: int = self._core.obs_version
+        self._mode = mode
+        self._info_terms = info_terms
+        self._act_shape = (self.num_envs, self._core.act_dim)
+        self._body_weight = _body_weight(self._core)
+        self._seeded = False
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise ConfigError(f"{len(seed)} seeds given for {self.num_envs} envs")
+            super().reset(seed=None)
+            obs = self._core.reset(seeds=[None if s is None else int(s) for s in seed])
+            self._seeded = True
+            return obs, {}
+        super().reset(seed=seed)
+        if seed is None and not self._seeded:
+            seed = int(self.np_random.integers(0, 2**62))
+        if seed is not None:
+            self._seeded = True
+        return self._core.reset(seed=None if seed is None else int(seed)), {}
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        core = self._core
+        obs, rew, term, trunc = core.step(as_actions(actions, self._act_shape))
+        info: dict[str, Any] = {}
+        if self._info_terms:
+            terms = core.terms()
+            info["reward_terms"] = {k: terms[:, j] for j, k in enumerate(_TERMS)}
+            info["_reward_terms"] = np.ones(self.num_envs, dtype=bool)
+        done = term | trunc
+        if done.any():
+            ended = self._ended_info(done)
+            if self._mode == AutoresetMode.SAME_STEP:
+                final = core.final_obs()
+                fo = np.empty(self.num_envs, dtype=object)
+                for i in range(self.num_envs):
+                    fo[i] = final[i] if done[i] else None
+                info["final_obs"], info["_final_obs"] = fo, done.copy()
+                info["final_info"], info["_final_info"] = ended, done.copy()
+            else:
+                info.update(ended)
+        return obs, rew, term, trunc, info
+
+    def _ended_info(self, done: np.ndarray) -> dict[str, Any]:
+        core = self._core
+        reasons = np.array([_REASONS[c] for c in core.reason()], dtype=object)
+        gait = core.gait()
+        return {
+            "reason": reasons,
+            "_reason": done.copy(),
+            "episode": {"r": core.episode_return(), "l": core.episode_length().astype(np.int64)},
+            "_episode": done.copy(),
+            "gait": {k: gait[:, j] for j, k in enumerate(_GAIT)},
+            "_gait": done.copy(),
+        }
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode != "rgb_array":
+            return None
+        return tuple(render_env(self._core, i, self._body_weight) for i in range(self.num_envs))

@@ -1,0 +1,57 @@
+"""SB3 contract: check_env per action mode, the native VecEnv's semantics, a short PPO run."""
+
+import numpy as np
+import pytest
+
+sb3 = pytest.importorskip("stable_baselines3")
+
+from stable_baselines3.common.env_checker import check_env  # noqa: E402
+from stable_baselines3.common.vec_env import VecCheckNan  # noqa: E402
+
+import vppwalker  # noqa: E402
+from vppwalker.sb3 import GaitMetricsCallback, VppWalkerVecEnv, make_vec_env  # noqa: E402
+
+
+def test_sb3_check_env_passes_for_every_action_mode(action_mode):
+    check_env(vppwalker.VppWalkerEnv(action_mode=action_mode), warn=True)
+
+
+def test_vec_env_same_step_reset_with_terminal_observation():
+    venv = make_vec_env(2, max_episode_seconds=0.02, num_threads=1)
+    assert isinstance(venv, VppWalkerVecEnv) and venv.num_envs == 2
+    venv.seed(11)
+    obs = venv.reset()
+    assert obs.shape == (2, 85)
+    obs, rew, dones, infos = venv.step(np.zeros((2, 14), np.float32))
+    assert not dones.any() and rew.dtype == np.float32
+    obs, rew, dones, infos = venv.step(np.zeros((2, 14), np.float32))
+    assert dones.all()
+    for i in range(2):
+        assert infos[i]["terminal_observation"].shape == (85,)
+        assert infos[i]["TimeLimit.truncated"] is True
+        assert infos[i]["episode"]["l"] == 2
+        assert not np.array_equal(infos[i]["terminal_observation"], obs[i])
+    # Seeds apply at the next reset: same seed, same first observation.
+    venv.seed(11)
+    again = venv.reset()
+    venv.seed(11)
+    assert np.array_equal(again, venv.reset())
+    assert venv.get_attr("render_mode") == [None, None]
+    assert venv.env_is_wrapped(object) == [False, False]
+
+
+def test_short_ppo_run_logs_gait_metrics(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+
+    venv = VecCheckNan(make_vec_env(4, max_episode_seconds=2.0), raise_exception=True)
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=1, device="cpu", seed=0, verbose=0)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    cb = GaitMetricsCallback()
+    model.learn(total_timesteps=3072, callback=cb)
+    assert len(cb.history) == 3
+    assert all(row["episodes"] >= 0 for row in cb.history)
+    logged = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    assert "gait/episodes" in logged
+    assert any(k.startswith("gait/stride_r2") for k in logged), logged
+    assert "rollout/ep_rew_mean" in logged
