@@ -21,7 +21,7 @@ export PATH="$VIRTUAL_ENV/bin:$PATH"
 
 need() { "$PY" -c "import $1" 2>/dev/null; }
 pkgs=()
-need maturin 2>/dev/null || "$PY" -m maturin --version >/dev/null 2>&1 || pkgs+=("maturin>=1.9,<2")
+[ -x "$VENV/bin/maturin" ] || pkgs+=("maturin>=1.9,<2")
 need gymnasium || pkgs+=("gymnasium==1.4.*")
 need pytest || pkgs+=("pytest")
 need numpy || pkgs+=("numpy")

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of the project from a clean clone: formatting, lints, the Rust test suite.
-# (Python and network tests join here as those parts arrive.)
+# Then the Python package: scripts/python-env.sh builds it into .venv (release), pytest runs
+# py-gym/tests. VPP_LEAN=1 skips installing stable-baselines3/torch (their tests then skip).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,3 +11,15 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -- -D warnings
 echo "== cargo test (release-optimised test profile)"
 cargo test --workspace --release
+
+echo "== python env + maturin develop --release"
+PY=$(bash scripts/python-env.sh | tail -1)
+echo "== pytest py-gym/tests"
+set +e
+"$PY" -m pytest -q py-gym/tests
+rc=$?
+set -e
+# 5 = no tests collected: not a failure of this script.
+if [ "$rc" -ne 0 ] && [ "$rc" -ne 5 ]; then
+    exit "$rc"
+fi

@@ -32,6 +32,14 @@ type StepArrays<'py> = (
     Bound<'py, PyArray1<bool>>,
 );
 
+/// (points, contact forces, step-down edge x, drop).
+type Pose<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    f64,
+    f64,
+);
+
 #[pymethods]
 impl PyBatchEnv {
     /// `spec_json`: the EnvSpec options as JSON; `autoreset`: "next_step", "same_step" or
@@ -207,16 +215,7 @@ impl PyBatchEnv {
 
     /// Skeleton points of env `i` for drawing: (points (18, 2) in `point_names` order,
     /// contact forces (4, 2) in N, the step-down edge x or NaN, its drop in m).
-    fn pose<'py>(
-        &self,
-        py: Python<'py>,
-        i: usize,
-    ) -> PyResult<(
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        f64,
-        f64,
-    )> {
+    fn pose<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Pose<'py>> {
         guard(|| {
             let w = self
                 .inner

@@ -312,8 +312,8 @@ impl EnvSpec {
         }
         let mut index = Vec::with_capacity(self.reflex_params.len());
         for name in &self.reflex_params {
-            let i = ReflexParams::index_of(name)
-                .map_err(|e| opt_err(format!("reflex_params: {e}")))?;
+            let i =
+                ReflexParams::index_of(name).map_err(|e| opt_err(format!("reflex_params: {e}")))?;
             if index.contains(&i) {
                 return Err(opt_err(format!("reflex_params names {name:?} twice")));
             }

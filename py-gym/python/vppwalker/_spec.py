@@ -37,7 +37,11 @@ def spec_json(kwargs: Mapping[str, Any], max_episode_steps: int | None = None) -
 
 
 def as_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """A C-contiguous float32 copy of ``actions`` with exactly ``shape``."""
+    """``actions`` as a C-contiguous float32 array with exactly ``shape`` (no copy when it
+    already is one: the core copies it before stepping)."""
+    if (type(actions) is np.ndarray and actions.dtype == np.float32 and actions.shape == shape
+            and actions.flags.c_contiguous):
+        return actions
     arr = np.asarray(actions)
     if arr.dtype.kind != "f":
         raise ActionTypeError(

@@ -1,0 +1,99 @@
+"""Env steps per second through the native vector env vs Gymnasium's SyncVectorEnv, and the
+per-step Python overhead of the native path. One run, same machine, same env config.
+
+Typical usage (release build in the venv; the machine should be otherwise idle):
+
+    .venv/bin/python py-gym/benches/python_step_bench.py            # 1, 8, 64 envs
+    .venv/bin/python py-gym/benches/python_step_bench.py --sizes 1 8 --seconds 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import vppwalker
+from vppwalker import VppWalkerEnv, _core
+
+
+def _rate(step, n_envs: int, seconds: float, warmup: int = 2) -> tuple[float, float]:
+    """(env steps per second, seconds per batched step), stepping for about ``seconds``."""
+    for _ in range(warmup):
+        step()
+    k, t0 = 0, time.perf_counter()
+    while True:
+        step()
+        k += 1
+        dt = time.perf_counter() - t0
+        if dt >= seconds and k >= 3:
+            return k * n_envs / dt, dt / k
+
+
+def bench_sizes(sizes: list[int], seconds: float) -> None:
+    kw = dict(max_episode_seconds=1e6)  # no resets inside the measurement
+    print(f"{'envs':>5} {'native steps/s':>15} {'sync steps/s':>13} {'speed-up':>9} {'native ms/batch':>16}")
+    for n in sizes:
+        rng = np.random.default_rng(0)
+        acts = (rng.uniform(-0.1, 0.1, size=(n, 14))).astype(np.float32)
+        native = gym.make_vec("VppWalker-v0", num_envs=n, vectorization_mode="vector_entry_point", **kw)
+        native.reset(seed=0)
+        r_nat, t_nat = _rate(lambda: native.step(acts), n, seconds)
+        sync = gym.vector.SyncVectorEnv([lambda: VppWalkerEnv(**kw) for _ in range(n)])
+        sync.reset(seed=0)
+        r_sync, _ = _rate(lambda: sync.step(acts), n, seconds)
+        print(f"{n:5d} {r_nat:15.1f} {r_sync:13.1f} {r_nat / r_sync:9.2f} {t_nat * 1e3:16.2f}")
+
+
+def bench_overhead(reps: int) -> None:
+    """Per batched step with almost no physics (dt_ctrl = one 20 us integration step). The
+    calls are interleaved and the median taken, so load from other processes cancels out."""
+    kw = dict(dt_ctrl=2e-5, max_episode_seconds=1e6)
+    n = 16
+    print(f"\nper-step cost, {n} envs, dt_ctrl = 1 integration step, median of {reps} interleaved calls:")
+    for threads in (1, None):
+        core = _core.BatchEnv(vppwalker._spec.spec_json(kw), n, "next_step", threads)
+        core.reset(seed=0)
+        a = np.zeros((n, 14), np.float32)
+        vec = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, info_terms=False, **kw)
+        vec.reset(seed=0)
+        vec_terms = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, info_terms=True, **kw)
+        vec_terms.reset(seed=0)
+        calls = {
+            "_core.BatchEnv.step": lambda: core.step(a),
+            "VppWalkerVectorEnv.step, info_terms=False": lambda: vec.step(a),
+            "VppWalkerVectorEnv.step, info_terms=True": lambda: vec_terms.step(a),
+            "_core.BatchEnv.terms() (one extra copy)": lambda: core.terms(),
+        }
+        times: dict[str, list[float]] = {k: [] for k in calls}
+        clock = time.perf_counter
+        for _ in range(reps):
+            for k, f in calls.items():
+                t0 = clock()
+                f()
+                times[k].append(clock() - t0)
+        med = {k: float(np.median(v)) for k, v in times.items()}
+        label = "sequential (num_threads=1)" if threads == 1 else f"rayon global pool ({os.cpu_count()} cores)"
+        print(f"  {label}:")
+        for k, t in med.items():
+            print(f"    {k:45s} {t * 1e6:8.2f} us")
+        print(f"    {'Python wrapper over the core call':45s} {(med['VppWalkerVectorEnv.step, info_terms=False'] - med['_core.BatchEnv.step']) * 1e6:8.2f} us")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64])
+    ap.add_argument("--seconds", type=float, default=2.0, help="measurement time per cell")
+    ap.add_argument("--reps", type=int, default=2000)
+    args = ap.parse_args()
+    print(f"vppwalker {vppwalker.__version__} ({vppwalker.build_profile} build), {os.cpu_count()} cores, "
+          f"load average {os.getloadavg()[0]:.2f}")
+    bench_sizes(args.sizes, args.seconds)
+    bench_overhead(args.reps)
+
+
+if __name__ == "__main__":
+    main()
