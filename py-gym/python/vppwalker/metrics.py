@@ -29,7 +29,8 @@ def ip_r2(cop_x: Any, cop_z: Any, force_x: Any, force_z: Any, method: str = "vie
     ``force_z``: GRF (any unit). ``method``: ``"vielemeyer"`` (estimator A, sum of distances,
     the reference) or ``"lsq"`` (least squares). Returns ``(ip_x, ip_z, r2)`` relative to the CoM.
 
-    >>> ip_r2([-0.1, 0.0, 0.1], [-0.9] * 3, [0.1, 0.0, -0.1], [1.2] * 3)
+    >>> ip_x, ip_z, r2 = ip_r2([-0.1, 0.0, 0.1], [-0.9] * 3, [0.1, 0.0, -0.1], [1.2] * 3)
+    >>> round(ip_x, 9), round(ip_z, 9), round(r2, 9)
     (0.0, 0.3, 1.0)
     """
     x, z, fx, fz = (_arr(n, a) for n, a in (("cop_x", cop_x), ("cop_z", cop_z), ("force_x", force_x), ("force_z", force_z)))
