@@ -96,16 +96,7 @@ impl Default for EnvOut {
             was_reset: false,
             episode_return: 0.0,
             episode_length: 0,
-            gait: GaitStats {
-                stride_r2: f64::NAN,
-                stride_ip_height: f64::NAN,
-                strides: 0,
-                mean_r2: f64::NAN,
-                mean_speed: f64::NAN,
-                mean_step_length: f64::NAN,
-                stride_cf: f64::NAN,
-                mean_cf: f64::NAN,
-            },
+            gait: GaitStats::default(),
         }
     }
 }

@@ -186,7 +186,7 @@ impl Env {
             steps: 0,
             done: true,
             stride: StrideSamples::default(),
-            stats: GaitStats::empty(),
+            stats: GaitStats::default(),
             r2_sum: 0.0,
             r2_n: 0,
             cf_sum: 0.0,
@@ -237,7 +237,7 @@ impl Env {
         self.steps = 0;
         self.done = false;
         self.stride.clear();
-        self.stats = GaitStats::empty();
+        self.stats = GaitStats::default();
         self.r2_sum = 0.0;
         self.r2_n = 0;
         self.cf_sum = 0.0;
@@ -459,8 +459,9 @@ impl Env {
     }
 }
 
-impl GaitStats {
-    fn empty() -> Self {
+impl Default for GaitStats {
+    /// Nothing measured yet: NaN means, zero strides.
+    fn default() -> Self {
         Self {
             stride_r2: f64::NAN,
             stride_ip_height: f64::NAN,
