@@ -69,17 +69,22 @@ def bench_overhead(reps: int) -> None:
             "_core.BatchEnv.terms() (one extra copy)": lambda: core.terms(),
         }
         times: dict[str, list[float]] = {k: [] for k in calls}
+        inside: list[float] = []
         clock = time.perf_counter
         for _ in range(reps):
             for k, f in calls.items():
                 t0 = clock()
                 f()
                 times[k].append(clock() - t0)
+                if k == "_core.BatchEnv.step":
+                    inside.append(times[k][-1] - core.last_step_seconds)
         med = {k: float(np.median(v)) for k, v in times.items()}
+        med["binding overhead (core call - Rust step)"] = float(np.median(inside))
         label = "sequential (num_threads=1)" if threads == 1 else f"rayon global pool ({os.cpu_count()} cores)"
         print(f"  {label}:")
         for k, t in med.items():
             print(f"    {k:45s} {t * 1e6:8.2f} us")
+        print(f"    {'per-step Python overhead (binding + wrapper)':45s} {(med['binding overhead (core call - Rust step)'] + med['VppWalkerVectorEnv.step, info_terms=False'] - med['_core.BatchEnv.step']) * 1e6:8.2f} us")
         print(f"    {'Python wrapper over the core call':45s} {(med['VppWalkerVectorEnv.step, info_terms=False'] - med['_core.BatchEnv.step']) * 1e6:8.2f} us")
 
 

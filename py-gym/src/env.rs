@@ -15,6 +15,8 @@ use crate::errors::{catch, guard, py_err, spec_err};
 #[pyclass(name = "BatchEnv", module = "vppwalker._core")]
 pub struct PyBatchEnv {
     inner: BatchEnv,
+    /// Wall time of the last `BatchEnv::step` inside Rust (s), for overhead measurements.
+    last_step_seconds: f64,
 }
 
 fn flat2<'py, T: numpy::Element + Copy>(
@@ -70,7 +72,10 @@ impl PyBatchEnv {
                 .and_then(EnvSpec::validate)
                 .map_err(spec_err)?;
             let inner = BatchEnv::new(spec, num_envs, mode, num_threads).map_err(spec_err)?;
-            Ok(Self { inner })
+            Ok(Self {
+                inner,
+                last_step_seconds: 0.0,
+            })
         })
     }
 
@@ -107,6 +112,12 @@ impl PyBatchEnv {
     /// The validated spec as JSON (including the model).
     fn spec_json(&self) -> String {
         self.inner.spec().spec.to_json()
+    }
+    /// Wall time (s) of the last step's Rust work (GIL released), excluding argument conversion
+    /// and output copies: the per-step binding overhead is the Python-side time minus this.
+    #[getter]
+    fn last_step_seconds(&self) -> f64 {
+        self.last_step_seconds
     }
     /// Observation layout version.
     #[getter]
@@ -162,7 +173,10 @@ impl PyBatchEnv {
                 .as_slice()
                 .map_err(|_| py_err("ActionError", "actions must be a C-contiguous array"))?;
             let inner = &mut self.inner;
-            match py.detach(|| catch(|| inner.step(acts))) {
+            let t0 = std::time::Instant::now();
+            let r = py.detach(|| catch(|| inner.step(acts)));
+            self.last_step_seconds = t0.elapsed().as_secs_f64();
+            match r {
                 Ok(res) => res.map_err(spec_err)?,
                 Err(p) => return Err(py_err("InternalError", format!("Rust panic: {p}"))),
             }

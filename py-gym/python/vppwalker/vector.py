@@ -109,8 +109,8 @@ class VppWalkerVectorEnv(VectorEnv):
             terms = core.terms()
             info["reward_terms"] = {k: terms[:, j] for j, k in enumerate(_TERMS)}
             info["_reward_terms"] = np.ones(self.num_envs, dtype=bool)
-        done = term | trunc
-        if done.any():
+        if term.any() or trunc.any():
+            done = term | trunc
             ended = self._ended_info(done)
             if self._mode == AutoresetMode.SAME_STEP:
                 final = core.final_obs()
