@@ -19,7 +19,7 @@
 //! | 71 | 14 | MTU force F / F_max | 1 |
 //! | 85 | 22 | optional (`delayed_observation`): per leg L then R the delayed reflex inputs F_SOL, F_GAS, TA stretch, F_VAS, knee over-extension, stance, F_HAM, F_GLU, HAM stretch, HFL stretch, load | as the reflexes see them |
 
-use crate::body::{coord, Leg, Point};
+use crate::body::{Leg, Point};
 use crate::params::GRAVITY;
 use crate::sim::dynamics::{self, Evaluation, NM};
 use crate::sim::Walker;
@@ -40,14 +40,6 @@ pub const fn obs_dim(delayed: bool) -> usize {
     }
 }
 
-const JOINTS: [usize; 6] = [
-    coord::ANKLE_L,
-    coord::KNEE_L,
-    coord::HIP_L,
-    coord::ANKLE_R,
-    coord::KNEE_R,
-    coord::HIP_R,
-];
 const CONTACT_NAMES: [&str; 4] = ["heel_l", "ball_l", "heel_r", "ball_r"];
 const JOINT_NAMES: [&str; 6] = ["ankle_l", "knee_l", "hip_l", "ankle_r", "knee_r", "hip_r"];
 const DELAYED_NAMES: [&str; 11] = [
@@ -111,7 +103,8 @@ pub fn write(w: &Walker, ev: &Evaluation, delayed: bool, out: &mut [f32]) {
     v[2] = com_vel.x;
     v[3] = com_vel.y;
     v[4] = hip.y - s.ground.height(hip.x);
-    for (k, &j) in JOINTS.iter().enumerate() {
+    // Ankle, knee, hip of the left leg, then the right (Leg::joints order).
+    for (k, j) in Leg::BOTH.iter().flat_map(|l| l.joints()).enumerate() {
         v[5 + k] = x[j];
         v[11 + k] = qd[j];
     }
