@@ -25,7 +25,7 @@ fn default_spec_is_valid_and_documents_its_layout() {
     let v = EnvSpec::default().validate().unwrap();
     assert_eq!(v.action_dim(), 14);
     assert_eq!(v.obs_dim(), OBS_BASE);
-    assert_eq!(v.substeps, 500);
+    assert_eq!(v.substeps, (0.01 / v.spec.sim.step).round() as u64);
     assert_eq!(v.max_steps, 2000);
     assert_eq!(obs_names(false).len(), OBS_BASE);
     assert_eq!(

@@ -10,6 +10,7 @@ Typical usage (release build in the venv; the machine should be otherwise idle):
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 
@@ -49,11 +50,12 @@ def bench_sizes(sizes: list[int], seconds: float) -> None:
 
 
 def bench_overhead(reps: int) -> None:
-    """Per batched step with almost no physics (dt_ctrl = one 20 us integration step). The
+    """Per batched step with almost no physics (dt_ctrl = one integration step). The
     calls are interleaved and the median taken, so load from other processes cancels out."""
-    kw = dict(dt_ctrl=2e-5, max_episode_seconds=1e6)
+    step = json.loads(_core.default_spec_json())["sim"]["step"]
+    kw = dict(dt_ctrl=step, max_episode_seconds=1e6)
     n = 16
-    print(f"\nper-step cost, {n} envs, dt_ctrl = 1 integration step, median of {reps} interleaved calls:")
+    print(f"\nper-step cost, {n} envs, dt_ctrl = 1 integration step ({step * 1e6:.0f} us), median of {reps} interleaved calls:")
     for threads in (1, None):
         core = _core.BatchEnv(vppwalker._spec.spec_json(kw), n, "next_step", threads)
         core.reset(seed=0)
@@ -62,30 +64,26 @@ def bench_overhead(reps: int) -> None:
         vec.reset(seed=0)
         vec_terms = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, info_terms=True, **kw)
         vec_terms.reset(seed=0)
+        # (callable, the core whose last_step_seconds it sets)
         calls = {
-            "_core.BatchEnv.step": lambda: core.step(a),
-            "VppWalkerVectorEnv.step, info_terms=False": lambda: vec.step(a),
-            "VppWalkerVectorEnv.step, info_terms=True": lambda: vec_terms.step(a),
-            "_core.BatchEnv.terms() (one extra copy)": lambda: core.terms(),
+            "_core.BatchEnv.step": (lambda: core.step(a), core),
+            "VppWalkerVectorEnv.step, info_terms=False": (lambda: vec.step(a), vec._core),
+            "VppWalkerVectorEnv.step, info_terms=True": (lambda: vec_terms.step(a), vec_terms._core),
         }
-        times: dict[str, list[float]] = {k: [] for k in calls}
-        inside: list[float] = []
+        total: dict[str, list[float]] = {k: [] for k in calls}
+        outside: dict[str, list[float]] = {k: [] for k in calls}
         clock = time.perf_counter
         for _ in range(reps):
-            for k, f in calls.items():
+            for k, (f, c) in calls.items():
                 t0 = clock()
                 f()
-                times[k].append(clock() - t0)
-                if k == "_core.BatchEnv.step":
-                    inside.append(times[k][-1] - core.last_step_seconds)
-        med = {k: float(np.median(v)) for k, v in times.items()}
-        med["binding overhead (core call - Rust step)"] = float(np.median(inside))
+                t = clock() - t0
+                total[k].append(t)
+                outside[k].append(t - c.last_step_seconds)
         label = "sequential (num_threads=1)" if threads == 1 else f"rayon global pool ({os.cpu_count()} cores)"
-        print(f"  {label}:")
-        for k, t in med.items():
-            print(f"    {k:45s} {t * 1e6:8.2f} us")
-        print(f"    {'per-step Python overhead (binding + wrapper)':45s} {(med['binding overhead (core call - Rust step)'] + med['VppWalkerVectorEnv.step, info_terms=False'] - med['_core.BatchEnv.step']) * 1e6:8.2f} us")
-        print(f"    {'Python wrapper over the core call':45s} {(med['VppWalkerVectorEnv.step, info_terms=False'] - med['_core.BatchEnv.step']) * 1e6:8.2f} us")
+        print(f"  {label}:{'call':>22} {'outside the Rust step':>22}")
+        for k in calls:
+            print(f"    {k:42s} {np.median(total[k]) * 1e6:8.2f} us {np.median(outside[k]) * 1e6:12.2f} us")
 
 
 def main() -> None:
