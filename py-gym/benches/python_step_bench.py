@@ -21,32 +21,35 @@ import vppwalker
 from vppwalker import VppWalkerEnv, _core
 
 
-def _rate(step, n_envs: int, seconds: float, warmup: int = 2) -> tuple[float, float]:
-    """(env steps per second, seconds per batched step), stepping for about ``seconds``."""
-    for _ in range(warmup):
-        step()
-    k, t0 = 0, time.perf_counter()
-    while True:
-        step()
-        k += 1
-        dt = time.perf_counter() - t0
-        if dt >= seconds and k >= 3:
-            return k * n_envs / dt, dt / k
-
-
 def bench_sizes(sizes: list[int], seconds: float) -> None:
-    kw = dict(max_episode_seconds=1e6)  # no resets inside the measurement
-    print(f"{'envs':>5} {'native steps/s':>15} {'sync steps/s':>13} {'speed-up':>9} {'native ms/batch':>16}")
+    """Native and SyncVectorEnv steps alternate in one loop, so load drift from other processes
+    hits both alike; steps/s = envs / mean seconds per batched step."""
+    kw = dict(max_episode_seconds=1e6)  # falls still reset (same in both)
+    print(f"{'envs':>5} {'native steps/s':>15} {'sync steps/s':>13} {'speed-up':>9} {'native ms/batch':>16} {'batches':>8}")
     for n in sizes:
         rng = np.random.default_rng(0)
         acts = (rng.uniform(-0.1, 0.1, size=(n, 14))).astype(np.float32)
         native = gym.make_vec("VppWalker-v0", num_envs=n, vectorization_mode="vector_entry_point", **kw)
-        native.reset(seed=0)
-        r_nat, t_nat = _rate(lambda: native.step(acts), n, seconds)
         sync = gym.vector.SyncVectorEnv([lambda: VppWalkerEnv(**kw) for _ in range(n)])
+        native.reset(seed=0)
         sync.reset(seed=0)
-        r_sync, _ = _rate(lambda: sync.step(acts), n, seconds)
-        print(f"{n:5d} {r_nat:15.1f} {r_sync:13.1f} {r_nat / r_sync:9.2f} {t_nat * 1e3:16.2f}")
+        for _ in range(2):
+            native.step(acts)
+            sync.step(acts)
+        t_nat = t_sync = 0.0
+        k = 0
+        clock = time.perf_counter
+        while t_nat + t_sync < seconds or k < 3:
+            t0 = clock()
+            native.step(acts)
+            t1 = clock()
+            sync.step(acts)
+            t2 = clock()
+            t_nat += t1 - t0
+            t_sync += t2 - t1
+            k += 1
+        r_nat, r_sync = k * n / t_nat, k * n / t_sync
+        print(f"{n:5d} {r_nat:15.1f} {r_sync:13.1f} {r_nat / r_sync:9.2f} {t_nat / k * 1e3:16.2f} {k:8d}")
 
 
 def bench_overhead(reps: int) -> None:
