@@ -67,23 +67,10 @@ pub enum ActionMode {
     Stimulation,
 }
 
-/// The 12 hip-related reflex values of model-spec §9.4 (the default reflex-mode subset):
-/// stance k_p, k_d, θ_ref, S0_BAL, ΔS; swing G_HFL, l_off,HFL, k_lean, G_HAMHFL, l_off,HAM,
-/// G_HAM, G_GLU. UNVERIFIED as the set of Schreff et al. (2023), see the spec.
-pub const HIP_REFLEX_PARAMS: [&str; 12] = [
-    "k_p",
-    "k_d",
-    "theta_ref",
-    "s0_bal",
-    "delta_s",
-    "g_hfl",
-    "l_off_hfl",
-    "k_lean",
-    "g_ham_hfl",
-    "l_off_ham",
-    "g_ham",
-    "g_glu",
-];
+/// The default reflex-mode subset: the 12 hip-related values of model-spec §9.4, the same set
+/// the CMA-ES optimises (so a constant reflex action is one CMA-ES candidate). UNVERIFIED as the
+/// paper's set, see the spec.
+pub use crate::optimize::space::HIP_PARAMETERS as HIP_REFLEX_PARAMS;
 
 /// Weights of the named reward terms. reward = Σ weight · term; see
 /// [`crate::env::RewardTerm`] for each term's definition.
