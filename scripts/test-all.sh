@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs every test of the project from a clean clone: formatting, lints, the Rust test suite.
-# Then the Python package: scripts/python-env.sh builds it into .venv (release), pytest runs
+# Then the Python package (including the Zenoh remote client against vpp-bridge): scripts/python-env.sh builds it into .venv (release), pytest runs
 # py-gym/tests. VPP_LEAN=1 skips installing stable-baselines3/torch (their tests then skip).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,12 +11,15 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -- -D warnings
 echo "== cargo test (release-optimised test profile)"
 cargo test --workspace --release
+echo "== vpp-bridge release binary (used by py-gym/tests/test_remote.py)"
+cargo build --release -p zenoh-bridge
 
 echo "== python env + maturin develop --release"
 PY=$(bash scripts/python-env.sh | tail -1)
 echo "== pytest py-gym/tests"
 set +e
-"$PY" -m pytest -q py-gym/tests
+# The remote tests start vpp-bridge servers on free loopback ports; require the binary here.
+VPP_REQUIRE_BRIDGE=1 "$PY" -m pytest -q py-gym/tests
 rc=$?
 set -e
 # 5 = no tests collected: not a failure of this script.

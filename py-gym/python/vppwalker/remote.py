@@ -1,0 +1,477 @@
+"""Remote environments over Zenoh: clients of ``vpp-bridge serve`` (protocol v1, ``wire``).
+
+* ``RemoteVectorEnv`` - a ``gymnasium.vector.VectorEnv`` over one or several servers (named, or
+  discovered by their liveliness tokens), same observations and info keys as
+  ``VppWalkerVectorEnv``; env i overall is seeded with ``seed + i`` like the local env.
+* ``RemoteVecEnv`` - the same batch behind SB3's ``VecEnv`` (same-step reset,
+  ``terminal_observation``, ``TimeLimit.truncated``, ``episode``).
+* ``RemoteEvaluator`` - farms reflex parameter sets out to every server's ``eval``.
+* ``subscribe_rollouts`` - a generator of decoded trajectory chunks and episode summaries, with
+  per-server loss detection from the sequence numbers.
+
+Every session config here is loopback-safe by default: peer mode, no listening socket,
+multicast and gossip scouting off, explicit ``connect`` endpoints (default
+``tcp/127.0.0.1:7447``). Pass ``config=`` (a ``zenoh.Config``) for anything else.
+
+Decoding uses ``eclipse-zenoh`` and numpy only (``vppwalker.wire``).
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from dataclasses import dataclass
+from typing import Any, Iterator, Sequence
+
+import numpy as np
+import zenoh
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import wire
+from .errors import VppWalkerError
+
+__all__ = [
+    "RemoteError",
+    "ServerGone",
+    "connect",
+    "discover",
+    "RemoteServer",
+    "RemoteVectorEnv",
+    "RemoteVecEnv",
+    "RemoteEvaluator",
+    "Chunk",
+    "EpisodeSummary",
+    "subscribe_rollouts",
+    "DEFAULT_ENDPOINT",
+]
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+_MODES = {AutoresetMode.NEXT_STEP: 0, AutoresetMode.SAME_STEP: 1, AutoresetMode.DISABLED: 2}
+
+
+class RemoteError(VppWalkerError):
+    """A server replied with an error (``code`` names it, see ``wire.ERROR_CODE``)."""
+
+    def __init__(self, message: str, code: str = "remote") -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class ServerGone(RemoteError):
+    """A server did not answer in time (stopped, killed or unreachable)."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message, "gone")
+
+
+def loopback_config(endpoints: Sequence[str] = (DEFAULT_ENDPOINT,)) -> zenoh.Config:
+    """A peer that connects to ``endpoints``, listens nowhere and never scouts."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    conf.insert_json5("listen/endpoints", "[]")
+    conf.insert_json5("connect/endpoints", json.dumps(list(endpoints)))
+    return conf
+
+
+def connect(endpoints: Sequence[str] | str = (DEFAULT_ENDPOINT,), config: zenoh.Config | None = None) -> zenoh.Session:
+    """Open a Zenoh session (loopback-safe unless ``config`` is given)."""
+    if isinstance(endpoints, str):
+        endpoints = [endpoints]
+    return zenoh.open(config if config is not None else loopback_config(endpoints))
+
+
+def discover(session: zenoh.Session, namespace: str = "default", timeout: float = 2.0,
+             expect: int | None = None) -> list[str]:
+    """Names of the servers alive in ``namespace`` (sorted). With ``expect``, polls until that
+    many answered or ``timeout`` passed."""
+    deadline = time.monotonic() + timeout
+    names: set[str] = set()
+    while True:
+        for reply in session.liveliness().get(f"vpp/{namespace}/*/alive", timeout=min(timeout, 1.0)):
+            if reply.ok is not None:
+                parts = str(reply.ok.key_expr).split("/")
+                if len(parts) == 4:
+                    names.add(parts[2])
+        if expect is None or len(names) >= expect or time.monotonic() > deadline:
+            return sorted(names)
+        time.sleep(0.05)
+
+
+def _reply(replies: Any, key: str, timeout: float) -> wire.Message:
+    for reply in replies:
+        if reply.ok is None:
+            raise ServerGone(f"{key}: {reply.err.payload.to_string()} (server stopped or unreachable?)")
+        try:
+            m = wire.decode(reply.ok.payload.to_bytes())
+        except wire.WireError as e:
+            raise RemoteError(f"{key}: undecodable reply: {e}", "malformed") from None
+        if m.kind == wire.KIND["Error"]:
+            code = wire.ERROR_CODE.get(int(m.fields.get("code", 0)), "remote")
+            raise RemoteError(f"{key}: {m.fields.get('message', '')}", code)
+        return m
+    raise ServerGone(f"{key}: no reply within {timeout:g} s (server stopped, killed or unreachable?)")
+
+
+class RemoteServer:
+    """One server's queryables; ``call`` = one request/reply. Each instance is one session
+    (its own batch) on the server."""
+
+    def __init__(self, session: zenoh.Session, name: str, namespace: str = "default",
+                 timeout: float = 10.0) -> None:
+        self.session, self.name, self.namespace, self.timeout = session, name, namespace, timeout
+        self.base = f"vpp/{namespace}/{name}"
+        self.session_id = random.getrandbits(63)
+        self._seq = 0
+        self.info: dict[str, Any] = json.loads(self.call("info", wire.KIND["InfoRequest"], {}).fields["info"])
+        if self.info.get("protocol") != wire.VERSION:
+            raise RemoteError(f"{self.base} speaks protocol {self.info.get('protocol')}, this client {wire.VERSION}", "version")
+        self.num_envs: int = int(self.info["num_envs"])
+
+    def send(self, what: str, kind: int, fields: dict[str, Any]) -> Any:
+        """Start a request; returns the pending reply handle for ``receive``."""
+        self._seq += 1
+        payload = wire.encode(kind, self._seq, fields)
+        return self.session.get(f"{self.base}/{what}", payload=payload, timeout=self.timeout)
+
+    def receive(self, what: str, pending: Any) -> wire.Message:
+        return _reply(pending, f"{self.base}/{what}", self.timeout)
+
+    def call(self, what: str, kind: int, fields: dict[str, Any]) -> wire.Message:
+        return self.receive(what, self.send(what, kind, fields))
+
+    def close_session(self) -> None:
+        try:
+            self.call("reset", wire.KIND["ResetRequest"], {"session": np.uint64(self.session_id), "close": np.uint8(1)})
+        except RemoteError:
+            pass
+
+
+def _servers(session: zenoh.Session, servers: Sequence[str] | None, namespace: str, timeout: float,
+             expect: int | None) -> list[RemoteServer]:
+    names = list(servers) if servers else discover(session, namespace, timeout=timeout, expect=expect)
+    if not names:
+        raise ServerGone(f"no vpp-bridge server alive in namespace {namespace!r}")
+    return [RemoteServer(session, n, namespace, timeout) for n in names]
+
+
+_F32 = np.dtype(np.float32)
+
+
+class RemoteVectorEnv(VectorEnv):
+    """Walkers on one or several ``vpp-bridge`` servers as one ``VectorEnv``.
+
+    ``servers``: names (default: every server discovered in ``namespace``; ``expect`` waits for
+    that many). ``endpoints``: where to connect (default ``tcp/127.0.0.1:7447``); or pass an
+    open ``session``. The servers' spaces must agree. Steps go to all servers at once; a server
+    that does not answer within ``timeout`` raises ``ServerGone`` naming it.
+    """
+
+    def __init__(self, servers: Sequence[str] | None = None, *, namespace: str = "default",
+                 endpoints: Sequence[str] | str = (DEFAULT_ENDPOINT,), session: zenoh.Session | None = None,
+                 config: zenoh.Config | None = None, autoreset_mode: AutoresetMode = AutoresetMode.NEXT_STEP,
+                 timeout: float = 10.0, expect: int | None = None, info_terms: bool = True) -> None:
+        self._own = session is None
+        self.session = session if session is not None else connect(endpoints, config)
+        try:
+            self.servers = _servers(self.session, servers, namespace, timeout, expect)
+        except BaseException:
+            self.close_extras()
+            raise
+        first = self.servers[0].info
+        for s in self.servers[1:]:
+            for k in ("obs_dim", "act_dim", "action_low", "action_high", "obs_version", "dt"):
+                if s.info[k] != first[k]:
+                    raise RemoteError(f"servers disagree on {k}: {self.servers[0].name}={first[k]!r}, {s.name}={s.info[k]!r}", "config")
+        self.num_envs = sum(s.num_envs for s in self.servers)
+        self._offsets = np.cumsum([0] + [s.num_envs for s in self.servers])
+        self.obs_dim, self.act_dim = int(first["obs_dim"]), int(first["act_dim"])
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(self.obs_dim,), dtype=np.float32)
+        self.single_action_space = spaces.Box(np.float32(first["action_low"]), np.float32(first["action_high"]),
+                                              shape=(self.act_dim,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.dt = float(first["dt"])
+        self.obs_names: list[str] = list(first["obs_names"])
+        self._mode = autoreset_mode
+        self.metadata = {"autoreset_mode": autoreset_mode, "render_modes": []}
+        self.render_mode = None
+        self._terms: list[str] = list(first["reward_terms"])
+        self._gait: list[str] = list(first["gait_stats"])
+        self._reasons: list[str] = list(first["end_reasons"])
+        self._info_terms = info_terms
+        self._seeded = False
+        self.last: dict[str, np.ndarray] = {}
+
+    # -- protocol ---------------------------------------------------------------------------
+    def _all(self, what: str, kind: int, fields: list[dict[str, Any]]) -> list[wire.Message]:
+        pending = [s.send(what, kind, f) for s, f in zip(self.servers, fields)]
+        return [s.receive(what, p) for s, p in zip(self.servers, pending)]
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise RemoteError(f"{len(seed)} seeds given for {self.num_envs} envs", "config")
+            super().reset(seed=None)
+            seeds: list[int | None] = list(seed)
+        else:
+            super().reset(seed=seed)
+            if seed is None and not self._seeded:
+                seed = int(self.np_random.integers(0, 2**62))
+            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
+        self._seeded = True
+        fields = []
+        for k, s in enumerate(self.servers):
+            part = seeds[self._offsets[k]:self._offsets[k + 1]]
+            fields.append({
+                "session": np.uint64(s.session_id), "autoreset": np.uint8(_MODES[self._mode]),
+                "seeds": np.array([0 if v is None else v for v in part], dtype=np.uint64),
+                "seeds_set": np.array([v is not None for v in part], dtype=np.uint8),
+            })
+        replies = self._all("reset", wire.KIND["ResetRequest"], fields)
+        return np.concatenate([m.fields["obs"] for m in replies]).astype(np.float32, copy=True), {}
+
+    def _step_raw(self, actions: Any) -> dict[str, np.ndarray]:
+        a = np.asarray(actions)
+        if a.dtype.kind != "f":
+            raise RemoteError(f"actions must have a floating dtype, got {a.dtype}", "action")
+        if a.shape != (self.num_envs, self.act_dim):
+            raise RemoteError(f"actions have shape {a.shape}, expected {(self.num_envs, self.act_dim)}", "action")
+        a = np.ascontiguousarray(a, dtype=np.float32)
+        fields = [{"session": np.uint64(s.session_id), "actions": a[self._offsets[k]:self._offsets[k + 1]]}
+                  for k, s in enumerate(self.servers)]
+        replies = self._all("step", wire.KIND["StepRequest"], fields)
+        out: dict[str, np.ndarray] = {}
+        for key in ("obs", "reward", "terminated", "truncated", "reason", "terms", "stride_done",
+                    "episode_return", "episode_length", "gait"):
+            out[key] = np.concatenate([m.fields[key] for m in replies])
+        if any("final_obs" in m.fields for m in replies):
+            out["has_final"] = np.concatenate([m.fields.get("has_final", np.zeros(s.num_envs, np.uint8))
+                                               for m, s in zip(replies, self.servers)]).astype(bool)
+            out["final_obs"] = np.concatenate([m.fields.get("final_obs", np.zeros((s.num_envs, self.obs_dim), np.float32))
+                                               for m, s in zip(replies, self.servers)])
+        self.last = out
+        return out
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        r = self._step_raw(actions)
+        obs = r["obs"].astype(np.float32, copy=True)
+        term, trunc = r["terminated"].astype(bool), r["truncated"].astype(bool)
+        info: dict[str, Any] = {}
+        if self._info_terms:
+            info["reward_terms"] = {k: r["terms"][:, j].copy() for j, k in enumerate(self._terms)}
+            info["_reward_terms"] = np.ones(self.num_envs, dtype=bool)
+        if term.any() or trunc.any():
+            done = term | trunc
+            ended = {
+                "reason": np.array([self._reasons[c] for c in r["reason"]], dtype=object), "_reason": done.copy(),
+                "episode": {"r": r["episode_return"].copy(), "l": r["episode_length"].astype(np.int64)},
+                "_episode": done.copy(),
+                "gait": {k: r["gait"][:, j].copy() for j, k in enumerate(self._gait)}, "_gait": done.copy(),
+            }
+            if self._mode == AutoresetMode.SAME_STEP:
+                fo = np.empty(self.num_envs, dtype=object)
+                final = r.get("final_obs")
+                for i in range(self.num_envs):
+                    fo[i] = final[i].copy() if done[i] and final is not None else None
+                info["final_obs"], info["_final_obs"] = fo, done.copy()
+                info["final_info"], info["_final_info"] = ended, done.copy()
+            else:
+                info.update(ended)
+        return obs, r["reward"].astype(np.float64, copy=True), term, trunc, info
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for s in getattr(self, "servers", []):
+            s.close_session()
+        if self._own and getattr(self, "session", None) is not None:
+            self.session.close()
+            self.session = None
+
+
+try:
+    from stable_baselines3.common.vec_env import VecEnv as _SB3VecEnv
+except ImportError:  # SB3 is optional
+    _SB3VecEnv = None
+
+
+if _SB3VecEnv is not None:
+    class RemoteVecEnv(_SB3VecEnv):  # type: ignore[misc,valid-type]
+        """Remote walkers behind SB3's ``VecEnv`` (same-step autoreset on the servers).
+        Keywords as for ``RemoteVectorEnv``."""
+
+        def __init__(self, servers: Sequence[str] | None = None, **kwargs: Any) -> None:
+            kwargs["autoreset_mode"] = AutoresetMode.SAME_STEP
+            self._env = RemoteVectorEnv(servers, **kwargs)
+            self.render_mode = None
+            super().__init__(self._env.num_envs, self._env.single_observation_space, self._env.single_action_space)
+            self._actions: np.ndarray | None = None
+            self._t0 = time.time()
+
+        def reset(self) -> np.ndarray:
+            seeds = list(self._seeds) if self._seeds else None
+            if seeds is not None and all(s is None for s in seeds):
+                seeds = None
+            obs, _ = self._env.reset(seed=seeds)
+            self._reset_seeds()
+            self._reset_options()
+            self.reset_infos = [{} for _ in range(self.num_envs)]
+            return obs
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self._actions = actions
+
+        def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+            r = self._env._step_raw(self._actions)
+            term, trunc = r["terminated"].astype(bool), r["truncated"].astype(bool)
+            dones = term | trunc
+            infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+            for i in np.flatnonzero(dones):
+                infos[i]["terminal_observation"] = r["final_obs"][i].copy()
+                infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+                infos[i]["episode"] = {"r": float(r["episode_return"][i]), "l": int(r["episode_length"][i]),
+                                       "t": round(time.time() - self._t0, 6)}
+                infos[i]["reason"] = self._env._reasons[int(r["reason"][i])]
+            return r["obs"].astype(np.float32, copy=True), r["reward"].astype(np.float32), dones, infos
+
+        def close(self) -> None:
+            self._env.close()
+
+        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+            values = {"render_mode": None, "dt": self._env.dt, "obs_names": self._env.obs_names}
+            if attr_name not in values:
+                raise AttributeError(f"RemoteVecEnv sub-envs have no attribute {attr_name!r}")
+            return [values[attr_name] for _ in self._get_indices(indices)]
+
+        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+            raise AttributeError(f"RemoteVecEnv sub-envs are configured on the server; cannot set {attr_name!r}")
+
+        def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
+            raise AttributeError(f"RemoteVecEnv sub-envs have no method {method_name!r}")
+
+        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+            return [False for _ in self._get_indices(indices)]
+
+
+class RemoteEvaluator:
+    """Evaluates reflex parameter sets (rows of ``ReflexParams::COUNT`` = 27 values) on the
+    ``eval`` queryables of several servers, split into contiguous blocks, in parallel. The
+    result does not depend on the split: each candidate's walk is deterministic."""
+
+    def __init__(self, servers: Sequence[str] | None = None, *, namespace: str = "default",
+                 endpoints: Sequence[str] | str = (DEFAULT_ENDPOINT,), session: zenoh.Session | None = None,
+                 timeout: float = 120.0, expect: int | None = None) -> None:
+        self._own = session is None
+        self.session = session if session is not None else connect(endpoints)
+        self.servers = _servers(self.session, servers, namespace, timeout, expect)
+        info = self.servers[0].info
+        self.param_names: list[str] = list(info["reflex_params"])
+        self.defaults = np.array(info["reflex_defaults"], dtype=np.float64)
+        self.metric_names: list[str] = list(info["eval_metrics"])
+
+    def evaluate(self, params: Any, seconds: float = 10.0, task: str = "max_r2") -> tuple[np.ndarray, np.ndarray]:
+        """(costs[K], metrics[K, M]) for ``params[K, 27]``."""
+        p = np.ascontiguousarray(np.atleast_2d(np.asarray(params, dtype=np.float64)))
+        blocks = np.array_split(np.arange(len(p)), len(self.servers))
+        pending = [(s, s.send("eval", wire.KIND["EvalRequest"], {"params": p[b], "seconds": np.float64(seconds), "task": task}))
+                   for s, b in zip(self.servers, blocks) if len(b)]
+        replies = [s.receive("eval", q) for s, q in pending]
+        return (np.concatenate([m.fields["cost"] for m in replies]),
+                np.concatenate([m.fields["metrics"] for m in replies]))
+
+    def close(self) -> None:
+        if self._own:
+            self.session.close()
+
+
+@dataclass
+class Chunk:
+    """A trajectory chunk: rows of all envs of one client session. Arrays ``t[K, N]``,
+    ``q[K, N, 11]``, ``grf[K, N, 4]`` (left Fx, Fy, right Fx, Fy), ``cop[K, N, 4]``,
+    ``stim[K, N, 14]``, ``reward[K, N]``, ``done[K, N]``."""
+
+    server: str
+    seq: int
+    session: int
+    step0: int
+    data: dict[str, np.ndarray]
+    lost: int
+    nbytes: int
+
+
+@dataclass
+class EpisodeSummary:
+    """An episode that ended: ``env``, ``episode`` index, ``episode_return``,
+    ``episode_length``, ``terminated``, ``reason`` and ``gait`` (8 statistics)."""
+
+    server: str
+    seq: int
+    session: int
+    data: dict[str, Any]
+    lost: int
+    nbytes: int
+
+
+def subscribe_rollouts(namespace: str = "default", server: str = "*", *,
+                       endpoints: Sequence[str] | str = (DEFAULT_ENDPOINT,), session: zenoh.Session | None = None,
+                       timeout: float | None = None, max_items: int | None = None,
+                       capacity: int = 4096) -> Iterator[Chunk | EpisodeSummary]:
+    """Yield decoded rollout messages of ``server`` (or all) until ``max_items`` were yielded or
+    nothing arrived for ``timeout`` seconds. Each item's ``lost`` is the running count of
+    sequence numbers skipped by its server (0 = nothing lost). Malformed messages are skipped
+    and counted as lost. The FIFO handler blocks Zenoh when full, so with the server's
+    ``CongestionControl::Block`` a slow consumer slows the server instead of losing data."""
+    own = session is None
+    sess = session if session is not None else connect(endpoints)
+    sub = sess.declare_subscriber(f"vpp/{namespace}/{server}/rollouts/**", zenoh.handlers.FifoChannel(capacity))
+    next_seq: dict[str, int] = {}
+    lost: dict[str, int] = {}
+    n = 0
+    try:
+        while max_items is None or n < max_items:
+            sample = sub.recv() if timeout is None else _recv_timeout(sub, timeout)
+            if sample is None:
+                return
+            key = str(sample.key_expr).split("/")
+            name = key[2] if len(key) > 2 else "?"
+            raw = sample.payload.to_bytes()
+            try:
+                m = wire.decode(raw)
+            except wire.WireError:
+                lost[name] = lost.get(name, 0) + 1
+                continue
+            expected = next_seq.get(name)
+            if expected is not None and m.seq > expected:
+                lost[name] = lost.get(name, 0) + (m.seq - expected)
+            next_seq[name] = m.seq + 1
+            f = m.fields
+            if m.kind == wire.KIND["Chunk"]:
+                item: Chunk | EpisodeSummary = Chunk(name, m.seq, int(f["session"]), int(f["step0"]),
+                                                     {k: v for k, v in f.items() if isinstance(v, np.ndarray) and v.ndim},
+                                                     lost.get(name, 0), len(raw))
+            elif m.kind == wire.KIND["Episode"]:
+                item = EpisodeSummary(name, m.seq, int(f["session"]), dict(f), lost.get(name, 0), len(raw))
+            else:
+                continue
+            n += 1
+            yield item
+    finally:
+        sub.undeclare()
+        if own:
+            sess.close()
+
+
+def _recv_timeout(sub: Any, timeout: float) -> Any:
+    deadline = time.monotonic() + timeout
+    while True:
+        s = sub.try_recv()
+        if s is not None:
+            return s
+        if time.monotonic() > deadline:
+            return None
+        time.sleep(0.0005)
+

@@ -1,0 +1,351 @@
+"""vppwalker.remote against real ``vpp-bridge serve`` subprocesses on loopback.
+
+Every server listens on its own free ``tcp/127.0.0.1`` port with multicast and gossip
+scouting off (the bridge's defaults); clients connect to explicit endpoints and listen nowhere.
+Each test is bounded (few steps, short timeouts). The binary is ``target/release/vpp-bridge``
+(or ``$VPP_BRIDGE_BIN``); without it the tests skip, unless ``VPP_REQUIRE_BRIDGE=1`` (set by
+scripts/test-all.sh) makes that a failure.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+zenoh = pytest.importorskip("zenoh")
+
+from vppwalker import VppWalkerVectorEnv, wire  # noqa: E402
+from vppwalker.remote import (  # noqa: E402
+    RemoteError,
+    RemoteEvaluator,
+    RemoteServer,
+    RemoteVectorEnv,
+    ServerGone,
+    connect,
+    discover,
+    subscribe_rollouts,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(os.environ.get("VPP_BRIDGE_BIN", ROOT / "target" / "release" / "vpp-bridge"))
+SPEC = {"max_episode_seconds": 0.3}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _need_binary() -> None:
+    if not BIN.exists():
+        msg = f"{BIN} missing: cargo build --release -p zenoh-bridge"
+        if os.environ.get("VPP_REQUIRE_BRIDGE"):
+            pytest.fail(msg)
+        pytest.skip(msg)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    def __init__(self, tmp: Path, name: str, ns: str, envs: int = 3, extra: tuple[str, ...] = (), spec: dict | None = None) -> None:
+        self.port, self.name, self.ns = free_port(), name, ns
+        self.endpoint = f"tcp/127.0.0.1:{self.port}"
+        spec_file = tmp / f"spec-{name}.json"
+        spec_file.write_text(json.dumps(SPEC if spec is None else spec))
+        self.proc = subprocess.Popen(
+            [str(BIN), "serve", "--envs", str(envs), "--name", name, "--namespace", ns,
+             "--listen", self.endpoint, "--spec", str(spec_file), *extra],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    def wait_ready(self, session: zenoh.Session, timeout: float = 15.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            assert self.proc.poll() is None, f"server {self.name} exited: {self.proc.stderr.read()}"
+            if self.name in discover(session, self.ns, timeout=0.3):
+                return
+            time.sleep(0.05)
+        raise TimeoutError(f"server {self.name} not ready")
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait(timeout=10)
+
+
+@pytest.fixture
+def servers(tmp_path, request):
+    started: list[Server] = []
+    ns = "t" + request.node.name.replace("[", "_").replace("]", "").replace("-", "_")[-40:]
+
+    def start(n: int = 1, **kw) -> tuple[list[Server], zenoh.Session]:
+        new = [Server(tmp_path, f"s{len(started) + i}", ns, **kw) for i in range(n)]
+        started.extend(new)
+        sess = connect([s.endpoint for s in started])
+        for s in new:
+            s.wait_ready(sess)
+        sessions.append(sess)
+        return new, sess
+
+    sessions: list[zenoh.Session] = []
+    yield start
+    for s in started:
+        s.kill()
+    for sess in sessions:
+        sess.close()
+
+
+def _actions(rng: np.random.Generator, n: int, a: int) -> np.ndarray:
+    return rng.uniform(-0.3, 0.3, size=(n, a)).astype(np.float32)
+
+
+def test_reset_and_step_equal_the_local_env_for_the_same_seed(servers):
+    (srv,), sess = servers(1, envs=3)
+    remote = RemoteVectorEnv([srv.name], namespace=srv.ns, session=sess)
+    local = VppWalkerVectorEnv(num_envs=3, num_threads=1, **SPEC)
+    assert remote.single_observation_space == local.single_observation_space
+    assert remote.single_action_space == local.single_action_space
+    ro, _ = remote.reset(seed=11)
+    lo, _ = local.reset(seed=11)
+    np.testing.assert_array_equal(ro, lo)
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(45):  # the 30-step time limit autoresets inside the run
+        a = _actions(rng, 3, remote.act_dim)
+        r, l_ = remote.step(a), local.step(a)
+        for x, y in zip(r[:4], l_[:4]):
+            np.testing.assert_array_equal(x, y)
+        np.testing.assert_array_equal(r[4]["reward_terms"]["alive"], l_[4]["reward_terms"]["alive"])
+        ended += int((r[2] | r[3]).sum())
+    assert ended >= 3
+    remote.close()
+
+
+def test_two_servers_aggregate_into_one_vector_env(servers):
+    srvs, sess = servers(2, envs=2)
+    remote = RemoteVectorEnv(namespace=srvs[0].ns, session=sess, expect=2)
+    assert remote.num_envs == 4 and [s.name for s in remote.servers] == ["s0", "s1"]
+    local = VppWalkerVectorEnv(num_envs=4, num_threads=1, **SPEC)
+    np.testing.assert_array_equal(remote.reset(seed=5)[0], local.reset(seed=5)[0])
+    a = np.zeros((4, remote.act_dim), np.float32)
+    for _i in range(5):
+        np.testing.assert_array_equal(remote.step(a)[0], local.step(a)[0])
+    remote.close()
+
+
+def test_killed_server_gives_a_clear_error_and_survivors_keep_serving(servers):
+    (a, b), sess = servers(2, envs=2)
+    remote = RemoteVectorEnv([a.name, b.name], namespace=a.ns, session=sess, timeout=2.0)
+    remote.reset(seed=1)
+    act = np.zeros((4, remote.act_dim), np.float32)
+    remote.step(act)
+    b.kill()
+    t0 = time.monotonic()
+    with pytest.raises(ServerGone, match=f"vpp/{a.ns}/{b.name}/step"):
+        remote.step(act)
+    assert time.monotonic() - t0 < 5.0
+    # Recovery: rediscover; the dead server's liveliness token is gone.
+    deadline = time.monotonic() + 5
+    while discover(sess, a.ns, timeout=0.5) != [a.name] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    again = RemoteVectorEnv(namespace=a.ns, session=sess, timeout=2.0)
+    assert again.num_envs == 2
+    again.reset(seed=1)
+    again.step(np.zeros((2, again.act_dim), np.float32))
+
+
+def _raw(sess, key: str, payload: bytes) -> wire.Message:
+    replies = list(sess.get(key, payload=payload, timeout=5.0))
+    assert len(replies) == 1 and replies[0].ok is not None
+    return wire.decode(replies[0].ok.payload.to_bytes())
+
+
+def test_malformed_truncated_and_wrong_version_requests_get_error_replies(servers):
+    (srv,), sess = servers(1, envs=2)
+    base = f"vpp/{srv.ns}/{srv.name}"
+    good = wire.encode(wire.KIND["StepRequest"], 9, {"session": np.uint64(1), "actions": np.zeros((2, 14), np.float32)})
+    wrong_version = bytearray(good)
+    wrong_version[4] = 7
+    cases = {
+        "garbage": (b"hello world, not a message", "malformed"),
+        "empty-ish": (b"V", "malformed"),
+        "truncated": (good[:-3], "malformed"),
+        "trailing": (good + b"\0", "malformed"),
+        "wrong version": (bytes(wrong_version), "version"),
+        "wrong kind": (wire.encode(wire.KIND["InfoRequest"], 1, {}), "wrong_kind"),
+        "no session": (good, "no_session"),
+    }
+    for what, (payload, code) in cases.items():
+        m = _raw(sess, f"{base}/step", payload)
+        assert m.kind == wire.KIND["Error"], what
+        assert wire.ERROR_CODE[int(m.fields["code"])] == code, (what, m.fields["message"])
+    m = _raw(sess, f"{base}/step", bytes(wrong_version))
+    assert "version 7" in m.fields["message"] and m.seq == 9
+    # Bad fields after a valid reset.
+    reset = wire.encode(wire.KIND["ResetRequest"], 2, {"session": np.uint64(1), "seed": np.uint64(3)})
+    assert _raw(sess, f"{base}/reset", reset).kind == wire.KIND["ResetReply"]
+    for fields, code in [({"session": np.uint64(1), "actions": np.zeros((2, 3), np.float32)}, "bad_request"),
+                         ({"session": np.uint64(1), "actions": np.zeros((2, 14), np.float64)}, "bad_request"),
+                         ({"session": np.uint64(1), "actions": np.full((2, 14), 5.0, np.float32)}, "env"),
+                         ({"session": np.uint64(1), "actions": np.full((2, 14), np.nan, np.float32)}, "env"),
+                         ({"actions": np.zeros((2, 14), np.float32)}, "bad_request")]:
+        m = _raw(sess, f"{base}/step", wire.encode(wire.KIND["StepRequest"], 3, fields))
+        assert wire.ERROR_CODE[int(m.fields["code"])] == code, m.fields
+    m = _raw(sess, f"{base}/eval", wire.encode(wire.KIND["EvalRequest"], 4, {"params": np.zeros((1, 5))}))
+    assert wire.ERROR_CODE[int(m.fields["code"])] == "bad_request"
+    m = _raw(sess, f"{base}/info", b"\0" * 20)
+    assert wire.ERROR_CODE[int(m.fields["code"])] == "malformed"
+    # Still serving.
+    assert srv.proc.poll() is None
+    remote = RemoteVectorEnv([srv.name], namespace=srv.ns, session=sess)
+    remote.reset(seed=0)
+    remote.step(np.zeros((2, remote.act_dim), np.float32))
+
+
+def test_concurrent_clients_get_their_own_batches_and_a_killed_client_harms_none(servers, tmp_path):
+    (srv,), _sess = servers(1, envs=2, extra=("--step-workers", "2"))
+    # A client process that steps until killed.
+    script = tmp_path / "client.py"
+    script.write_text(
+        "import numpy as np, sys\n"
+        "from vppwalker.remote import RemoteVectorEnv\n"
+        f"e = RemoteVectorEnv([{srv.name!r}], namespace={srv.ns!r}, endpoints=[{srv.endpoint!r}])\n"
+        "e.reset(seed=0); print('ready', flush=True)\n"
+        "while True: e.step(np.zeros((2, e.act_dim), np.float32))\n")
+    victim = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert victim.stdout.readline().strip() == "ready"
+        results: dict[int, list[np.ndarray]] = {}
+        errors: list[BaseException] = []
+
+        def run(k: int) -> None:
+            try:
+                env = RemoteVectorEnv([srv.name], namespace=srv.ns, endpoints=[srv.endpoint])
+                obs = [env.reset(seed=21)[0]]
+                a = np.zeros((2, env.act_dim), np.float32)
+                for _ in range(15):
+                    obs.append(env.step(a)[0])
+                results[k] = obs
+                env.close()
+            except BaseException as e:  # noqa: BLE001 - reported below
+                errors.append(e)
+
+        threads = [threading.Thread(target=run, args=(k,)) for k in range(4)]
+        for t in threads:
+            t.start()
+        time.sleep(0.2)
+        victim.kill()
+        for t in threads:
+            t.join(timeout=60)
+        assert not errors, errors
+        local = VppWalkerVectorEnv(num_envs=2, num_threads=1, **SPEC)
+        ref = [local.reset(seed=21)[0]] + [local.step(np.zeros((2, 14), np.float32))[0] for _ in range(15)]
+        for k in range(4):
+            for x, y in zip(results[k], ref):
+                np.testing.assert_array_equal(x, y)
+        assert srv.proc.poll() is None
+    finally:
+        victim.kill()
+        victim.wait(timeout=10)
+
+
+def test_rollout_subscriber_under_load_loses_no_chunk(servers):
+    (srv,), sess = servers(1, envs=16, extra=("--chunk-steps", "1"))
+    got: list = []
+    stop = threading.Event()
+
+    def consume() -> None:
+        for item in subscribe_rollouts(srv.ns, srv.name, session=sess, timeout=5.0):
+            got.append(item)
+            time.sleep(0.001 if len(got) % 10 == 0 else 0)  # a slowish consumer
+            if stop.is_set():
+                return
+
+    t = threading.Thread(target=consume)
+    t.start()
+    env = RemoteVectorEnv([srv.name], namespace=srv.ns, session=sess)
+    env.reset(seed=3)
+    a = np.zeros((16, env.act_dim), np.float32)
+    deadline = time.monotonic() + 10
+    while not any(type(x).__name__ == "Chunk" for x in got) and time.monotonic() < deadline:
+        env.step(a)
+    steps = 300
+    for _ in range(steps):
+        env.step(a)
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        chunks = [x for x in got if type(x).__name__ == "Chunk"]
+        if chunks and chunks[-1].step0 >= chunks[0].step0 + steps:
+            break
+        time.sleep(0.05)
+    stop.set()
+    t.join(timeout=10)
+    chunks = [x for x in got if type(x).__name__ == "Chunk"]
+    assert len(chunks) >= steps
+    seqs = [x.seq for x in got]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
+    assert got[-1].lost == 0
+    c = chunks[-1]
+    assert c.data["q"].shape == (1, 16, 11) and c.data["stim"].shape == (1, 16, 14)
+    assert any(type(x).__name__ == "EpisodeSummary" for x in got)  # 30-step episodes ended
+    env.close()
+
+
+def test_distributed_eval_equals_single_server_eval(servers):
+    srvs, sess = servers(2, envs=1)
+    both = RemoteEvaluator(namespace=srvs[0].ns, session=sess, expect=2)
+    one = RemoteEvaluator([srvs[0].name], namespace=srvs[0].ns, session=sess)
+    rng = np.random.default_rng(1)
+    params = both.defaults * (1 + 0.05 * rng.standard_normal((4, len(both.defaults))))
+    params[0] = both.defaults
+    c2, m2 = both.evaluate(params, seconds=1.5)
+    c1, m1 = one.evaluate(params, seconds=1.5)
+    np.testing.assert_array_equal(c1, c2)
+    np.testing.assert_array_equal(m1, m2)
+    assert c1.shape == (4,) and m1.shape == (4, len(both.metric_names))
+    assert m1[0, both.metric_names.index("fell")] == 0.0
+
+
+def test_server_listens_on_loopback_only(servers):
+    (srv,), _sess = servers(1, envs=1)
+    if shutil.which("ss") is None:
+        pytest.skip("ss not available")
+    out = subprocess.run(["ss", "-Hltnp"], capture_output=True, text=True).stdout
+    mine = [line for line in out.splitlines() if f"pid={srv.proc.pid}," in line]
+    assert mine, out
+    for line in mine:
+        local = line.split()[3]
+        assert local.startswith("127.0.0.1:"), line
+
+
+def test_info_reports_protocol_and_spaces(servers):
+    (srv,), sess = servers(1, envs=2)
+    s = RemoteServer(sess, srv.name, srv.ns)
+    assert s.info["protocol"] == wire.VERSION and s.info["num_envs"] == 2
+    assert len(s.info["obs_names"]) == s.info["obs_dim"]
+    with pytest.raises(RemoteError):
+        RemoteVectorEnv(["nobody"], namespace=srv.ns, session=sess, timeout=1.0)
+
+
+def test_sb3_ppo_trains_against_a_remote_server(servers):
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecCheckNan
+
+    from vppwalker.remote import RemoteVecEnv
+
+    (srv,), sess = servers(1, envs=4)
+    env = VecCheckNan(RemoteVecEnv([srv.name], namespace=srv.ns, session=sess), raise_exception=True)
+    model = PPO("MlpPolicy", env, n_steps=128, batch_size=128, n_epochs=1, device="cpu", seed=0)
+    model.learn(2048)
+    assert model.num_timesteps >= 2048
+    env.close()

@@ -1,0 +1,68 @@
+//! Key expressions of protocol v1: everything of one server lives under
+//! `vpp/<namespace>/<server>/`.
+
+use crate::BridgeError;
+
+/// Prefix of every key.
+pub const ROOT: &str = "vpp";
+
+/// The keys of one server.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ServerKeys {
+    /// `vpp/<ns>/<server>`.
+    pub base: String,
+}
+
+impl ServerKeys {
+    /// Keys of `server` in `namespace`; both must be one non-empty key chunk of
+    /// `[A-Za-z0-9_-]` (no `/`, `*`, `$`, `?`, `#`).
+    pub fn new(namespace: &str, server: &str) -> Result<Self, BridgeError> {
+        for (what, v) in [("namespace", namespace), ("server name", server)] {
+            if v.is_empty()
+                || !v
+                    .bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+            {
+                return Err(BridgeError::Config(format!(
+                    "{what} {v:?} must be a non-empty [A-Za-z0-9_-] string"
+                )));
+            }
+        }
+        Ok(Self {
+            base: format!("{ROOT}/{namespace}/{server}"),
+        })
+    }
+    /// Queryable: spaces, versions, config.
+    pub fn info(&self) -> String {
+        format!("{}/info", self.base)
+    }
+    /// Queryable: open/reset (or close) a session's batch.
+    pub fn reset(&self) -> String {
+        format!("{}/reset", self.base)
+    }
+    /// Queryable: step a session's batch.
+    pub fn step(&self) -> String {
+        format!("{}/step", self.base)
+    }
+    /// Queryable: evaluate reflex parameter sets.
+    pub fn eval(&self) -> String {
+        format!("{}/eval", self.base)
+    }
+    /// Publisher: trajectory chunks.
+    pub fn chunks(&self) -> String {
+        format!("{}/rollouts/chunk", self.base)
+    }
+    /// Publisher: episode summaries.
+    pub fn episodes(&self) -> String {
+        format!("{}/rollouts/episode", self.base)
+    }
+    /// Liveliness token announcing the server.
+    pub fn alive(&self) -> String {
+        format!("{}/alive", self.base)
+    }
+}
+
+/// Liveliness selector matching every server of a namespace.
+pub fn discover(namespace: &str) -> String {
+    format!("{ROOT}/{namespace}/*/alive")
+}

@@ -1,0 +1,44 @@
+//! # zenoh-bridge: VppWalker over Zenoh
+//!
+//! Serves env-core's batched environment and reflex evaluation to learners on other machines
+//! (design.md "Remote (Zenoh)"); the wire protocol is `PROTOCOL.md`.
+//!
+//! | module | inputs → outputs |
+//! |---|---|
+//! | [`codec`] | bytes ↔ [`codec::Message`] (protocol v1: header + named little-endian arrays) |
+//! | [`keys`] | namespace, server name → key expressions |
+//! | [`config`] | command-line options or a Zenoh config file → loopback-safe `zenoh::Config` |
+//! | [`eval`] | model + reflex vectors → staged costs and metrics (distributed CMA-ES) |
+//! | [`server`] | a Zenoh session + [`server::ServerOptions`] → queryables, liveliness, rollouts |
+//!
+//! ```
+//! use vpp_bridge::codec::{Data, Kind, Message};
+//! let m = Message::new(Kind::StepRequest, 7)
+//!     .with("session", vec![], Data::U64(vec![1]))
+//!     .with("actions", vec![1, 2], Data::F32(vec![0.0, 0.5]));
+//! let back = Message::decode(&m.encode()?)?;
+//! assert_eq!(back, m);
+//! # Ok::<(), vpp_bridge::codec::DecodeError>(())
+//! ```
+
+#![deny(missing_docs)]
+
+pub mod codec;
+pub mod config;
+pub mod eval;
+pub mod keys;
+pub mod server;
+
+/// Errors of the bridge outside a single request (those become error replies).
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    /// Bad command-line option or config.
+    #[error("configuration: {0}")]
+    Config(String),
+    /// The env spec is invalid.
+    #[error(transparent)]
+    Spec(#[from] env_core::env::SpecError),
+    /// Zenoh failed (session, declarations).
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+}

@@ -1,0 +1,606 @@
+//! The `vpp-bridge serve` server: queryables `info`, `reset`, `step`, `eval`, a liveliness
+//! token and the rollout publishers of one server (`PROTOCOL.md`).
+//!
+//! (request bytes) → decode → handler → (reply bytes). Every failure of a request becomes an
+//! error reply with a code and a message quoting the bad value; nothing a peer sends can stop
+//! the server. Each client owns a *session* (its own `BatchEnv` of `num_envs` walkers) keyed by
+//! a client-chosen u64, so concurrent clients never share walkers and a client that dies only
+//! leaves an idle session behind (evicted least-recently-used past `max_sessions`).
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Instant;
+
+use env_core::body::{Point, NQ};
+use env_core::env::{AutoresetMode, BatchEnv, RewardTerm, ValidSpec, GAIT_STATS};
+use env_core::params::ReflexParams;
+use env_core::sim::dynamics::{self, NM};
+use zenoh::pubsub::Publisher;
+use zenoh::qos::CongestionControl;
+use zenoh::query::Query;
+use zenoh::{Session, Wait};
+
+use crate::codec::{Data, ErrorCode, Kind, Message, VERSION};
+use crate::eval::{self, Task, METRIC_NAMES};
+use crate::keys::ServerKeys;
+use crate::BridgeError;
+
+/// What a server serves.
+#[derive(Clone, Debug)]
+pub struct ServerOptions {
+    /// Namespace (second key chunk).
+    pub namespace: String,
+    /// Server name (third key chunk).
+    pub name: String,
+    /// Walkers per session.
+    pub num_envs: usize,
+    /// The env configuration every session uses.
+    pub spec: ValidSpec,
+    /// BatchEnv threads per session (1 = sequential, the fastest for small batches).
+    pub threads: Option<usize>,
+    /// Control steps per trajectory chunk; 0 disables rollout publication.
+    pub chunk_steps: usize,
+    /// Sessions kept at most (least recently used evicted first).
+    pub max_sessions: usize,
+    /// Worker threads answering `reset`/`step`.
+    pub step_workers: usize,
+}
+
+/// One client's batch.
+struct ClientSession {
+    env: BatchEnv,
+    last_used: Instant,
+    /// Control steps since the session's last reset.
+    steps: u64,
+    /// Episode counter per env.
+    episodes: Vec<u64>,
+    chunk: Option<ChunkBuf>,
+}
+
+/// Rows of a trajectory chunk being filled (all envs of a session per row).
+struct ChunkBuf {
+    step0: u64,
+    rows: usize,
+    t: Vec<f64>,
+    q: Vec<f64>,
+    grf: Vec<f64>,
+    cop: Vec<f64>,
+    stim: Vec<f32>,
+    reward: Vec<f64>,
+    done: Vec<u8>,
+}
+
+impl ChunkBuf {
+    fn new(step0: u64) -> Self {
+        Self {
+            step0,
+            rows: 0,
+            t: Vec::new(),
+            q: Vec::new(),
+            grf: Vec::new(),
+            cop: Vec::new(),
+            stim: Vec::new(),
+            reward: Vec::new(),
+            done: Vec::new(),
+        }
+    }
+
+    /// Append the current state of every env of `env` as one row.
+    fn push(&mut self, env: &BatchEnv) {
+        let b = &env.buffers;
+        for (i, e) in env.envs().iter().enumerate() {
+            match e.walker() {
+                Some(w) => {
+                    let s = w.state();
+                    let ev = w.plant().evaluate(&s.x, &s.ground, &s.contacts);
+                    self.t.push(s.time);
+                    self.q.extend(dynamics::q_of(&s.x).iter());
+                    let pts = Point::CONTACTS.map(|p| ev.kin.pos(p));
+                    let f = ev.contact_force;
+                    for foot in 0..2 {
+                        let (heel, ball) = (2 * foot, 2 * foot + 1);
+                        let fy = f[heel].y + f[ball].y;
+                        self.grf.extend([f[heel].x + f[ball].x, fy]);
+                        if fy > 0.0 {
+                            let c = pts[heel] + (f[ball].y / fy) * (pts[ball] - pts[heel]);
+                            self.cop.extend([c.x, c.y]);
+                        } else {
+                            self.cop.extend([f64::NAN, f64::NAN]);
+                        }
+                    }
+                    self.stim.extend(s.stimulation.iter().map(|&v| v as f32));
+                }
+                None => {
+                    self.t.push(f64::NAN);
+                    self.q.extend([f64::NAN; NQ]);
+                    self.grf.extend([f64::NAN; 4]);
+                    self.cop.extend([f64::NAN; 4]);
+                    self.stim.extend([f32::NAN; NM]);
+                }
+            }
+            self.reward.push(b.reward[i]);
+            self.done.push(u8::from(b.terminated[i] || b.truncated[i]));
+        }
+        self.rows += 1;
+    }
+
+    fn message(&self, session: u64, n: usize) -> Message {
+        let (k, n32) = (self.rows as u32, n as u32);
+        Message::new(Kind::Chunk, 0)
+            .with("session", vec![], Data::U64(vec![session]))
+            .with("step0", vec![], Data::U64(vec![self.step0]))
+            .with("t", vec![k, n32], Data::F64(self.t.clone()))
+            .with("q", vec![k, n32, NQ as u32], Data::F64(self.q.clone()))
+            .with("grf", vec![k, n32, 4], Data::F64(self.grf.clone()))
+            .with("cop", vec![k, n32, 4], Data::F64(self.cop.clone()))
+            .with(
+                "stim",
+                vec![k, n32, NM as u32],
+                Data::F32(self.stim.clone()),
+            )
+            .with("reward", vec![k, n32], Data::F64(self.reward.clone()))
+            .with("done", vec![k, n32], Data::U8(self.done.clone()))
+    }
+}
+
+/// The rollout publishers and their shared sequence counter.
+struct Rollouts {
+    chunks: Publisher<'static>,
+    episodes: Publisher<'static>,
+    /// Next sequence number; held while publishing so numbers follow wire order.
+    seq: Mutex<u64>,
+}
+
+impl Rollouts {
+    fn publish(&self, to_chunks: bool, mut msg: Message) {
+        let mut seq = lock(&self.seq);
+        msg.seq = *seq;
+        let bytes = match msg.encode() {
+            Ok(b) => b,
+            Err(e) => {
+                eprintln!("vpp-bridge: rollout message not encodable: {e}");
+                return;
+            }
+        };
+        let p = if to_chunks {
+            &self.chunks
+        } else {
+            &self.episodes
+        };
+        match p.put(bytes).wait() {
+            Ok(()) => *seq += 1,
+            Err(e) => eprintln!("vpp-bridge: rollout put failed: {e}"),
+        }
+    }
+
+    fn has_chunk_subscribers(&self) -> bool {
+        self.chunks
+            .matching_status()
+            .wait()
+            .map(|m| m.matching())
+            .unwrap_or(true)
+    }
+}
+
+/// Shared state of a running server.
+struct Shared {
+    opts: ServerOptions,
+    info: String,
+    sessions: Mutex<HashMap<u64, Arc<Mutex<ClientSession>>>>,
+    rollouts: Option<Rollouts>,
+}
+
+/// Lock, recovering from a poisoned mutex (a panicking handler must not stop the server).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// A handler's failure, turned into an error reply.
+struct Failure(ErrorCode, String);
+
+impl From<crate::codec::FieldError> for Failure {
+    fn from(e: crate::codec::FieldError) -> Self {
+        Failure(ErrorCode::BadRequest, e.to_string())
+    }
+}
+impl From<env_core::env::SpecError> for Failure {
+    fn from(e: env_core::env::SpecError) -> Self {
+        Failure(ErrorCode::Env, e.to_string())
+    }
+}
+
+type Handler = fn(&Shared, &Message) -> Result<Message, Failure>;
+
+/// Runs a server on `session` until the session closes. Blocks.
+pub fn serve(session: &Session, opts: ServerOptions) -> Result<(), BridgeError> {
+    let keys = ServerKeys::new(&opts.namespace, &opts.name)?;
+    let z = |e: zenoh::Error| BridgeError::Zenoh(e.to_string());
+    let rollouts = if opts.chunk_steps > 0 {
+        Some(Rollouts {
+            chunks: session
+                .declare_publisher(keys.chunks())
+                .congestion_control(CongestionControl::Block)
+                .wait()
+                .map_err(z)?,
+            episodes: session
+                .declare_publisher(keys.episodes())
+                .congestion_control(CongestionControl::Block)
+                .wait()
+                .map_err(z)?,
+            seq: Mutex::new(0),
+        })
+    } else {
+        None
+    };
+    let shared = Arc::new(Shared {
+        info: info_json(&opts, &keys),
+        opts,
+        sessions: Mutex::new(HashMap::new()),
+        rollouts,
+    });
+    let routes: [(String, Handler, usize); 4] = [
+        (keys.info(), handle_info, 1),
+        (keys.reset(), handle_reset, 1),
+        (keys.step(), handle_step, shared.opts.step_workers.max(1)),
+        (keys.eval(), handle_eval, 1),
+    ];
+    let mut threads = Vec::new();
+    let mut queryables = Vec::new();
+    for (key, handler, workers) in routes {
+        let q = Arc::new(session.declare_queryable(key.clone()).wait().map_err(z)?);
+        for _ in 0..workers {
+            let (q, shared) = (q.clone(), shared.clone());
+            threads.push(std::thread::spawn(move || {
+                while let Ok(query) = q.recv() {
+                    answer(&shared, &query, handler);
+                }
+            }));
+        }
+        queryables.push(q);
+    }
+    let _token = session
+        .liveliness()
+        .declare_token(keys.alive())
+        .wait()
+        .map_err(z)?;
+    eprintln!(
+        "vpp-bridge: serving {} ({} envs per session, protocol v{VERSION})",
+        keys.base, shared.opts.num_envs
+    );
+    for t in threads {
+        let _ = t.join();
+    }
+    Ok(())
+}
+
+/// Decode, dispatch, reply; never panics out (a panic in a handler becomes an error reply).
+fn answer(shared: &Shared, query: &Query, handler: Handler) {
+    let payload = query.payload().map(|p| p.to_bytes().into_owned());
+    let reply = match payload {
+        None => Message::error(0, ErrorCode::Malformed, "empty request payload"),
+        Some(bytes) => match Message::decode(&bytes) {
+            Err(e) => {
+                let code = match e {
+                    crate::codec::DecodeError::Version { .. } => ErrorCode::Version,
+                    _ => ErrorCode::Malformed,
+                };
+                // The request id sits at bytes 8..16 whenever the header arrived whole.
+                let seq = bytes
+                    .get(8..16)
+                    .and_then(|s| s.try_into().ok())
+                    .map_or(0, u64::from_le_bytes);
+                Message::error(seq, code, e.to_string())
+            }
+            Ok(msg) => {
+                let seq = msg.seq;
+                let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    handler(shared, &msg)
+                }));
+                match result {
+                    Ok(Ok(mut reply)) => {
+                        reply.seq = seq;
+                        reply
+                    }
+                    Ok(Err(Failure(code, text))) => Message::error(seq, code, text),
+                    Err(_) => Message::error(seq, ErrorCode::Internal, "handler panicked"),
+                }
+            }
+        },
+    };
+    let bytes = reply.encode().unwrap_or_else(|e| {
+        Message::error(
+            reply.seq,
+            ErrorCode::Internal,
+            format!("reply not encodable: {e}"),
+        )
+        .encode()
+        .unwrap_or_default()
+    });
+    // A reply takes the congestion control of its query (the clients ask with Block).
+    if let Err(e) = query.reply(query.key_expr().clone(), bytes).wait() {
+        eprintln!("vpp-bridge: reply to {} failed: {e}", query.key_expr());
+    }
+}
+
+fn expect(msg: &Message, kind: Kind) -> Result<(), Failure> {
+    if msg.kind != kind {
+        return Err(Failure(
+            ErrorCode::WrongKind,
+            format!("got a {:?} message, this key takes {kind:?}", msg.kind),
+        ));
+    }
+    Ok(())
+}
+
+fn info_json(opts: &ServerOptions, keys: &ServerKeys) -> String {
+    let spec = &opts.spec;
+    let (low, high) = spec.action_bounds();
+    serde_json::json!({
+        "protocol": VERSION,
+        "server": opts.name,
+        "namespace": opts.namespace,
+        "key": keys.base,
+        "bridge_version": env!("CARGO_PKG_VERSION"),
+        "num_envs": opts.num_envs,
+        "obs_dim": spec.obs_dim(),
+        "act_dim": spec.action_dim(),
+        "action_low": low,
+        "action_high": high,
+        "obs_version": env_core::env::OBS_VERSION,
+        "obs_names": env_core::env::obs_names(spec.spec.delayed_observation),
+        "dt": spec.spec.dt_ctrl,
+        "reward_terms": RewardTerm::NAMES,
+        "gait_stats": env_core::env::GAIT_STAT_NAMES,
+        "end_reasons": env_core::env::EndReason::NAMES,
+        "reflex_params": ReflexParams::NAMES,
+        "reflex_defaults": spec.spec.model.reflex.to_vec(),
+        "eval_metrics": METRIC_NAMES,
+        "chunk_steps": opts.chunk_steps,
+        "max_sessions": opts.max_sessions,
+        "spec": serde_json::from_str::<serde_json::Value>(&spec.spec.to_json()).unwrap_or_default(),
+    })
+    .to_string()
+}
+
+fn handle_info(shared: &Shared, msg: &Message) -> Result<Message, Failure> {
+    expect(msg, Kind::InfoRequest)?;
+    Ok(Message::new(Kind::InfoReply, 0).with_str("info", shared.info.clone()))
+}
+
+fn session_id(msg: &Message) -> Result<u64, Failure> {
+    msg.scalar_u64("session")?
+        .ok_or_else(|| Failure(ErrorCode::BadRequest, "missing field \"session\"".into()))
+}
+
+fn handle_reset(shared: &Shared, msg: &Message) -> Result<Message, Failure> {
+    expect(msg, Kind::ResetRequest)?;
+    let id = session_id(msg)?;
+    let n = shared.opts.num_envs;
+    if msg.scalar_u64("close")? == Some(1) {
+        let old = lock(&shared.sessions).remove(&id);
+        if let (Some(old), Some(r)) = (old, &shared.rollouts) {
+            flush_chunk(r, id, &mut lock(&old));
+        }
+        return Ok(Message::new(Kind::Ack, 0));
+    }
+    let mode = match msg.scalar_u64("autoreset")?.unwrap_or(0) {
+        0 => AutoresetMode::NextStep,
+        1 => AutoresetMode::SameStep,
+        2 => AutoresetMode::Disabled,
+        m => {
+            return Err(Failure(
+                ErrorCode::BadRequest,
+                format!("autoreset = {m} must be 0 (next step), 1 (same step) or 2 (disabled)"),
+            ))
+        }
+    };
+    let seeds: Vec<Option<u64>> = match msg.u64_array("seeds", &[n as u32])? {
+        Some(s) => {
+            let mask = msg.u8_array("seeds_set", &[n as u32])?;
+            s.iter()
+                .enumerate()
+                .map(|(i, &v)| (mask.is_none_or(|m| m[i] != 0)).then_some(v))
+                .collect()
+        }
+        None => {
+            let seed = msg.scalar_u64("seed")?;
+            (0..n)
+                .map(|i| seed.map(|s| s.wrapping_add(i as u64)))
+                .collect()
+        }
+    };
+    let existing = lock(&shared.sessions).get(&id).cloned();
+    let slot = match existing {
+        Some(s) if lock(&s).env.autoreset_mode() == mode => s,
+        _ => {
+            let env = BatchEnv::new(shared.opts.spec.clone(), n, mode, shared.opts.threads)?;
+            let s = Arc::new(Mutex::new(ClientSession {
+                env,
+                last_used: Instant::now(),
+                steps: 0,
+                episodes: vec![0; n],
+                chunk: None,
+            }));
+            let mut map = lock(&shared.sessions);
+            while map.len() >= shared.opts.max_sessions.max(1) && !map.contains_key(&id) {
+                let oldest = map
+                    .iter()
+                    .min_by_key(|(_, s)| lock(s).last_used)
+                    .map(|(k, _)| *k);
+                match oldest {
+                    Some(k) => map.remove(&k),
+                    None => break,
+                };
+            }
+            map.insert(id, s.clone());
+            s
+        }
+    };
+    let mut s = lock(&slot);
+    if let Some(r) = &shared.rollouts {
+        flush_chunk(r, id, &mut s);
+    }
+    s.env.reset_with(&seeds)?;
+    s.last_used = Instant::now();
+    s.steps = 0;
+    let o = s.env.obs_dim() as u32;
+    Ok(Message::new(Kind::ResetReply, 0).with(
+        "obs",
+        vec![n as u32, o],
+        Data::F32(s.env.buffers.obs.clone()),
+    ))
+}
+
+fn flush_chunk(r: &Rollouts, id: u64, s: &mut ClientSession) {
+    if let Some(c) = s.chunk.take() {
+        if c.rows > 0 {
+            r.publish(true, c.message(id, s.env.len()));
+        }
+    }
+}
+
+fn bools(v: &[bool]) -> Data {
+    Data::U8(v.iter().map(|&b| u8::from(b)).collect())
+}
+
+fn handle_step(shared: &Shared, msg: &Message) -> Result<Message, Failure> {
+    expect(msg, Kind::StepRequest)?;
+    let id = session_id(msg)?;
+    let slot = lock(&shared.sessions).get(&id).cloned().ok_or_else(|| {
+        Failure(
+            ErrorCode::NoSession,
+            format!("session {id} is unknown (never reset, closed or evicted): reset first"),
+        )
+    })?;
+    let mut s = lock(&slot);
+    let (n, a, o) = (s.env.len(), s.env.act_dim(), s.env.obs_dim());
+    let actions = msg.f32_array("actions", &[n as u32, a as u32])?;
+    s.env.step(actions)?;
+    s.last_used = Instant::now();
+    s.steps += 1;
+    if let Some(r) = &shared.rollouts {
+        publish_rollouts(r, &shared.opts, id, &mut s);
+    }
+    let b = &s.env.buffers;
+    let (n32, o32) = (n as u32, o as u32);
+    let mut m = Message::new(Kind::StepReply, 0)
+        .with("obs", vec![n32, o32], Data::F32(b.obs.clone()))
+        .with("reward", vec![n32], Data::F64(b.reward.clone()))
+        .with("terminated", vec![n32], bools(&b.terminated))
+        .with("truncated", vec![n32], bools(&b.truncated))
+        .with("reason", vec![n32], Data::U8(b.reason.clone()))
+        .with(
+            "terms",
+            vec![n32, RewardTerm::COUNT as u32],
+            Data::F64(b.terms.clone()),
+        )
+        .with("stride_done", vec![n32], bools(&b.stride_done))
+        .with("was_reset", vec![n32], bools(&b.was_reset))
+        .with(
+            "episode_return",
+            vec![n32],
+            Data::F64(b.episode_return.clone()),
+        )
+        .with(
+            "episode_length",
+            vec![n32],
+            Data::U64(b.episode_length.clone()),
+        )
+        .with(
+            "gait",
+            vec![n32, GAIT_STATS as u32],
+            Data::F64(b.gait.clone()),
+        );
+    if b.has_final.iter().any(|&h| h) {
+        m.push("has_final", vec![n32], bools(&b.has_final));
+        m.push("final_obs", vec![n32, o32], Data::F32(b.final_obs.clone()));
+    }
+    Ok(m)
+}
+
+fn publish_rollouts(r: &Rollouts, opts: &ServerOptions, id: u64, s: &mut ClientSession) {
+    if s.chunk.is_none() && r.has_chunk_subscribers() {
+        s.chunk = Some(ChunkBuf::new(s.steps - 1));
+    }
+    let ClientSession {
+        env,
+        chunk,
+        episodes,
+        ..
+    } = s;
+    if let Some(c) = chunk.as_mut() {
+        c.push(env);
+        if c.rows >= opts.chunk_steps {
+            r.publish(true, c.message(id, env.len()));
+            *chunk = None;
+        }
+    }
+    let b = &env.buffers;
+    for i in 0..env.len() {
+        if b.terminated[i] || b.truncated[i] {
+            let m = Message::new(Kind::Episode, 0)
+                .with("session", vec![], Data::U64(vec![id]))
+                .with("env", vec![], Data::U32(vec![i as u32]))
+                .with("episode", vec![], Data::U64(vec![episodes[i]]))
+                .with(
+                    "episode_return",
+                    vec![],
+                    Data::F64(vec![b.episode_return[i]]),
+                )
+                .with(
+                    "episode_length",
+                    vec![],
+                    Data::U64(vec![b.episode_length[i]]),
+                )
+                .with(
+                    "terminated",
+                    vec![],
+                    Data::U8(vec![u8::from(b.terminated[i])]),
+                )
+                .with("reason", vec![], Data::U8(vec![b.reason[i]]))
+                .with(
+                    "gait",
+                    vec![GAIT_STATS as u32],
+                    Data::F64(b.gait[i * GAIT_STATS..(i + 1) * GAIT_STATS].to_vec()),
+                );
+            episodes[i] += 1;
+            r.publish(false, m);
+        }
+    }
+}
+
+fn handle_eval(shared: &Shared, msg: &Message) -> Result<Message, Failure> {
+    expect(msg, Kind::EvalRequest)?;
+    let (k, params) = msg.f64_rows("params", ReflexParams::COUNT as u32)?;
+    if k > 4096 {
+        return Err(Failure(
+            ErrorCode::BadRequest,
+            format!("{k} candidates in one request (at most 4096)"),
+        ));
+    }
+    let seconds = msg.scalar_f64("seconds")?.unwrap_or(10.0);
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= 600.0) {
+        return Err(Failure(
+            ErrorCode::BadRequest,
+            format!("seconds = {seconds} must be in (0, 600]"),
+        ));
+    }
+    let task = Task::parse(msg.text("task")?.unwrap_or("max_r2"))
+        .map_err(|e| Failure(ErrorCode::BadRequest, e))?;
+    let spec = &shared.opts.spec.spec;
+    let results = eval::evaluate_all(&spec.model, &spec.sim, params, seconds, task)
+        .map_err(|e| Failure(ErrorCode::Env, e))?;
+    let m = METRIC_NAMES.len();
+    Ok(Message::new(Kind::EvalReply, 0)
+        .with(
+            "cost",
+            vec![k as u32],
+            Data::F64(results.iter().map(|r| r.cost).collect()),
+        )
+        .with(
+            "metrics",
+            vec![k as u32, m as u32],
+            Data::F64(results.iter().flat_map(|r| r.metrics).collect()),
+        )
+        .with_str("metric_names", METRIC_NAMES.join(",")))
+}
