@@ -536,12 +536,12 @@ fn publish_rollouts(r: &Rollouts, opts: &ServerOptions, id: u64, s: &mut ClientS
         }
     }
     let b = &env.buffers;
-    for i in 0..env.len() {
+    for (i, episode) in episodes.iter_mut().enumerate() {
         if b.terminated[i] || b.truncated[i] {
             let m = Message::new(Kind::Episode, 0)
                 .with("session", vec![], Data::U64(vec![id]))
                 .with("env", vec![], Data::U32(vec![i as u32]))
-                .with("episode", vec![], Data::U64(vec![episodes[i]]))
+                .with("episode", vec![], Data::U64(vec![*episode]))
                 .with(
                     "episode_return",
                     vec![],
@@ -563,7 +563,7 @@ fn publish_rollouts(r: &Rollouts, opts: &ServerOptions, id: u64, s: &mut ClientS
                     vec![GAIT_STATS as u32],
                     Data::F64(b.gait[i * GAIT_STATS..(i + 1) * GAIT_STATS].to_vec()),
                 );
-            episodes[i] += 1;
+            *episode += 1;
             r.publish(false, m);
         }
     }
