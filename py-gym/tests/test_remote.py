@@ -346,6 +346,10 @@ def test_sb3_ppo_trains_against_a_remote_server(servers):
     (srv,), sess = servers(1, envs=4)
     env = VecCheckNan(RemoteVecEnv([srv.name], namespace=srv.ns, session=sess), raise_exception=True)
     model = PPO("MlpPolicy", env, n_steps=128, batch_size=128, n_epochs=1, device="cpu", seed=0)
-    model.learn(2048)
+    from vppwalker.sb3 import GaitMetricsCallback
+
+    cb = GaitMetricsCallback()
+    model.learn(2048, callback=cb)
     assert model.num_timesteps >= 2048
+    assert cb.history and cb.history[-1]["episodes"] > 0  # 30-step episodes ended remotely
     env.close()

@@ -326,16 +326,18 @@ if _SB3VecEnv is not None:
             self._actions = actions
 
         def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+            from .sb3 import same_step_infos
+
             r = self._env._step_raw(self._actions)
             term, trunc = r["terminated"].astype(bool), r["truncated"].astype(bool)
             dones = term | trunc
-            infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-            for i in np.flatnonzero(dones):
-                infos[i]["terminal_observation"] = r["final_obs"][i].copy()
-                infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
-                infos[i]["episode"] = {"r": float(r["episode_return"][i]), "l": int(r["episode_length"][i]),
-                                       "t": round(time.time() - self._t0, 6)}
-                infos[i]["reason"] = self._env._reasons[int(r["reason"][i])]
+            stride = r["stride_done"].astype(bool)
+            if dones.any() or stride.any():
+                final = r.get("final_obs", np.zeros((self.num_envs, self._env.obs_dim), np.float32))
+                infos = same_step_infos(term, trunc, stride, r["gait"], final, r["reason"], r["episode_return"],
+                                        r["episode_length"], self._t0)
+            else:
+                infos = [{} for _ in range(self.num_envs)]
             return r["obs"].astype(np.float32, copy=True), r["reward"].astype(np.float32), dones, infos
 
         def close(self) -> None:

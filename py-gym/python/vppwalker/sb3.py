@@ -19,7 +19,7 @@ from . import _core
 from ._spec import as_actions, spec_json
 from .envs import _body_weight, check_render_mode, render_env, spaces_of
 
-__all__ = ["VppWalkerVecEnv", "make_vec_env", "GaitMetricsCallback"]
+__all__ = ["VppWalkerVecEnv", "make_vec_env", "same_step_infos", "GaitMetricsCallback"]
 
 _REASONS = _core.end_reason_names()
 _GAIT = _core.gait_stat_names()
@@ -61,21 +61,12 @@ class VppWalkerVecEnv(VecEnv):
         core = self._core
         obs, rew, term, trunc = core.step(as_actions(self._actions, self._act_shape))
         dones = term | trunc
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         stride = core.stride_done()
         if dones.any() or stride.any():
-            gait = core.gait()
-            for i in np.flatnonzero(stride):
-                infos[i]["stride"] = {"r2": gait[i, 0], "ip_height": gait[i, 1], "cf": gait[i, 6]}
-            if dones.any():
-                final, reason = core.final_obs(), core.reason()
-                ret, length = core.episode_return(), core.episode_length()
-                for i in np.flatnonzero(dones):
-                    infos[i]["terminal_observation"] = final[i]
-                    infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
-                    infos[i]["episode"] = {"r": float(ret[i]), "l": int(length[i]), "t": round(time.time() - self._t0, 6)}
-                    infos[i]["reason"] = _REASONS[int(reason[i])]
-                    infos[i]["gait"] = dict(zip(_GAIT, gait[i].tolist()))
+            infos = same_step_infos(term, trunc, stride, core.gait(), core.final_obs(), core.reason(),
+                                    core.episode_return(), core.episode_length(), self._t0)
+        else:
+            infos = [{} for _ in range(self.num_envs)]
         return obs, rew.astype(np.float32), dones, infos
 
     def close(self) -> None:
@@ -103,6 +94,25 @@ class VppWalkerVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [render_env(self._core, i, self._body_weight) for i in range(self.num_envs)]
+
+
+def same_step_infos(term: np.ndarray, trunc: np.ndarray, stride: np.ndarray, gait: np.ndarray, final_obs: np.ndarray,
+                    reason: np.ndarray, episode_return: np.ndarray, episode_length: np.ndarray,
+                    t0: float) -> list[dict[str, Any]]:
+    """SB3's per-env info dicts of a same-step-autoreset batch step (shared by the native and the
+    remote VecEnv): ``stride`` where a stride completed; ``terminal_observation``,
+    ``TimeLimit.truncated``, Monitor-style ``episode``, ``reason`` and ``gait`` where an episode
+    ended."""
+    infos: list[dict[str, Any]] = [{} for _ in range(len(term))]
+    for i in np.flatnonzero(stride):
+        infos[i]["stride"] = {"r2": gait[i, 0], "ip_height": gait[i, 1], "cf": gait[i, 6]}
+    for i in np.flatnonzero(term | trunc):
+        infos[i]["terminal_observation"] = final_obs[i].copy()
+        infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+        infos[i]["episode"] = {"r": float(episode_return[i]), "l": int(episode_length[i]), "t": round(time.time() - t0, 6)}
+        infos[i]["reason"] = _REASONS[int(reason[i])]
+        infos[i]["gait"] = dict(zip(_GAIT, gait[i].tolist()))
+    return infos
 
 
 def make_vec_env(n_envs: int = 1, **kwargs: Any) -> VppWalkerVecEnv:
