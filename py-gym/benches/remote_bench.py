@@ -74,7 +74,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--chunk-steps", type=int, default=10)
     ap.add_argument("--eval-candidates", type=int, default=8)
-    ap.add_argument("--eval-seconds", type=float, default=5.0)
+    ap.add_argument("--eval-seconds", type=float, default=6.0)
     args = ap.parse_args()
     res: dict[str, object] = {}
     procs: list[subprocess.Popen] = []

@@ -307,8 +307,9 @@ def test_distributed_eval_equals_single_server_eval(servers):
     rng = np.random.default_rng(1)
     params = both.defaults * (1 + 0.05 * rng.standard_normal((4, len(both.defaults))))
     params[0] = both.defaults
-    c2, m2 = both.evaluate(params, seconds=1.5)
-    c1, m1 = one.evaluate(params, seconds=1.5)
+    # The staged objective needs walks longer than its 5 s analysis skip.
+    c2, m2 = both.evaluate(params, seconds=6.0)
+    c1, m1 = one.evaluate(params, seconds=6.0)
     np.testing.assert_array_equal(c1, c2)
     np.testing.assert_array_equal(m1, m2)
     assert c1.shape == (4,) and m1.shape == (4, len(both.metric_names))
