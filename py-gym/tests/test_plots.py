@@ -1,0 +1,100 @@
+"""vppwalker.plots: each figure renders headless from a real short walk to a PNG of the
+expected pixel size; the animation has the expected number of frames."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+imageio = pytest.importorskip("imageio.v2")
+
+import vppwalker  # noqa: E402
+from vppwalker import plots  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parents[2] / "results"
+DPI = 100
+
+
+@pytest.fixture(scope="module")
+def traj():
+    t = vppwalker.simulate(seconds=7)
+    assert not t.summary["fell"]
+    return t
+
+
+def _png(path, fig):
+    w, h = (fig.get_size_inches() * DPI).round().astype(int)
+    plots.save(fig, path, dpi=DPI)
+    assert path.stat().st_size > 0
+    img = imageio.imread(path)
+    assert img.shape[:2] == (h, w)
+    # Not a blank canvas: some pixels differ from the background.
+    assert (img[..., :3] != img[0, 0, :3]).any()
+    return img
+
+
+def test_ip_plot(traj, tmp_path):
+    fig = plots.ip_plot(traj)
+    assert "R² = " in fig.axes[0].get_title()
+    _png(tmp_path / "fig2.png", fig)
+
+
+def test_ip_plot_on_given_axes(traj, tmp_path):
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(6, 3))
+    assert plots.ip_plot(traj, ax=b) is fig
+    assert b.get_title().startswith("GRF") and not a.get_title()
+    _png(tmp_path / "two.png", fig)
+
+
+def test_stance_plot(traj, tmp_path):
+    i0, i1 = plots.last_stance(traj, leg=1)
+    assert 0 < i0 < i1 < len(traj.time)
+    assert traj.grf[(i0 + i1) // 2, 3] > 1.0  # the right foot is loaded mid-stance
+    fig = plots.stance_plot(traj)
+    assert len(fig.axes) == 4
+    _png(tmp_path / "fig3.png", fig)
+
+
+def test_fig4_from_csv(tmp_path):
+    fig = plots.fig4(RESULTS / "fig4_sample.csv", default=(0.87, 0.43, 0.03))
+    n = sum(1 for _ in open(RESULTS / "fig4_sample.csv")) - 1
+    dots = fig.axes[0].lines[0]
+    assert len(dots.get_xdata()) == n
+    _png(tmp_path / "fig4.png", fig)
+
+
+def test_fig4_from_summary_json(tmp_path):
+    summary = {
+        "fig4": [
+            {"run": "min_r2", "generation": 0, "index": 0, "r2": -50.0, "collision_fraction": 0.7, "speed_mps": 1.2, "max_stepdown_m": 0.02},
+            {"run": "max_r2", "generation": 1, "index": 3, "r2": 0.9, "collision_fraction": 0.5, "speed_mps": 1.25, "max_stepdown_m": 0.04},
+        ],
+        "table": [{"gait": "default", "metrics": {"r2": 0.87, "collision_fraction": 0.43}, "max_stepdown_m": 0.03, "params": {}}],
+    }
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    fig = plots.fig4(tmp_path)  # the reproduce directory
+    default = fig.axes[1].lines[1]
+    assert list(default.get_xdata()) == [0.87] and list(default.get_ydata()) == [0.43]
+    _png(tmp_path / "fig4.png", fig)
+
+
+def test_skeleton_matches_recorded_points(traj):
+    for i in (0, 3500, len(traj.time) - 1):
+        p = plots.skeleton(traj, i)
+        np.testing.assert_allclose(p["hip"], traj.hip[i], atol=1e-9)
+        np.testing.assert_allclose(p["heel_r"], traj.contact_pos[i, 4:6], atol=1e-9)
+        np.testing.assert_allclose(p["ball_r"], traj.contact_pos[i, 6:8], atol=1e-9)
+
+
+def test_animate_frame_count(traj, tmp_path):
+    fps, seconds = 10, 1.5
+    written = plots.animate(traj, tmp_path / "gait.gif", fps=fps, seconds=seconds, size=(240, 180))
+    assert written[0] == tmp_path / "gait.gif"
+    frames = imageio.mimread(written[0])
+    assert len(frames) == round(fps * seconds) + 1
+    assert frames[0].shape[:2] == (180, 240)
+    assert not np.array_equal(frames[0], frames[-1])  # the walker moves
