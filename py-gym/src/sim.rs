@@ -1,6 +1,9 @@
 //! `simulate`, metrics and parameter sets for Python: thin conversions around `env_core`.
 
-use env_core::metrics::{collision_angles, ip_r2, CollisionWeighting, IpMethod};
+use env_core::metrics::gait::DEFAULT_SKIP_SECONDS;
+use env_core::metrics::{
+    analyze, collision_angles, ip_r2, AnalysisOptions, CollisionWeighting, IpMethod,
+};
 use env_core::params::ReflexParams;
 use env_core::sim::Terrain;
 use env_core::{Model, SimOptions, Walker};
@@ -105,9 +108,24 @@ pub fn simulate<'py>(
             .map(|e| (e.time, e.leg.index(), e.touchdown))
             .collect();
         d.set_item("events", ev)?;
-        let json =
-            serde_json::to_string(&summary).map_err(|e| py_err("InternalError", e.to_string()))?;
-        Ok((d, json))
+        // The engine's own gait analysis (the one `vpp evaluate` prints), so Python reports the
+        // same R², IP and CF: from the default skip (model-spec §13), or over the second half of
+        // a run shorter than twice that.
+        let analysis = AnalysisOptions {
+            skip_seconds: DEFAULT_SKIP_SECONDS.min(0.5 * seconds),
+            ..AnalysisOptions::default()
+        };
+        let mut value =
+            serde_json::to_value(&summary).map_err(|e| py_err("InternalError", e.to_string()))?;
+        let (key, gait) = match analyze(t, w.model(), &analysis) {
+            Ok(m) => (
+                "analysis",
+                serde_json::to_value(&m).map_err(|e| py_err("InternalError", e.to_string()))?,
+            ),
+            Err(e) => ("analysis_error", serde_json::Value::String(e.to_string())),
+        };
+        value[key] = gait;
+        Ok((d, value.to_string()))
     })
 }
 

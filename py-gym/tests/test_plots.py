@@ -19,7 +19,7 @@ DPI = 100
 
 @pytest.fixture(scope="module")
 def traj():
-    t = vppwalker.simulate(seconds=7)
+    t = vppwalker.simulate(seconds=12)
     assert not t.summary["fell"]
     return t
 

@@ -29,15 +29,21 @@ def test_collision_fraction_of_a_vault_and_a_bounce():
 
 
 def test_simulate_returns_numpy_trajectory_and_metrics():
-    t = vppwalker.simulate(seconds=3.0)
+    # Long enough for the engine's analysis: from 5 s on, at least 6 heel strikes.
+    t = vppwalker.simulate(seconds=12.0)
     n = len(t.time)
-    assert n == pytest.approx(3000, abs=2)
+    assert n == pytest.approx(12000, abs=2)
     assert t.q.shape == (n, 11) and t.grf.shape == (n, 4) and t.activation.shape == (n, 14)
     assert t.summary["fell"] is False
     m = t.metrics()
     assert 0.9 < m["speed_mps"] < 1.8
     assert 0.0 < m["collision_fraction"] < 1.0
     assert np.isfinite(m["r2"]) and m["r2"] <= 1.0
+    assert m["window_start_s"] == 5.0 and m["heel_strikes"] >= 6
+    assert t.metrics("lsq")["r2"] != m["r2"]
+    assert "r2_error" in vppwalker.simulate(seconds=1.0).metrics(), "too short to analyse"
+    with pytest.raises(vppwalker.MetricsError):
+        t.metrics("nope")
     assert len(t.events) > 4
 
 

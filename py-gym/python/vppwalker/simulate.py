@@ -9,7 +9,6 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import _core
-from . import metrics as _metrics
 from . import params as _params
 from .errors import ConfigError, MetricsError
 
@@ -38,33 +37,25 @@ class Trajectory:
             raise AttributeError(name) from None
 
     def metrics(self, method: str = "vielemeyer") -> dict[str, Any]:
-        """Summary plus R² / IP over single-support samples (the stance foot's GRF and CoP
-        relative to the CoM, pooled over the last half of the run) and the collision fraction
-        of the total GRF and CoM velocity over the same window."""
-        out = dict(self.summary)
-        a = self.arrays
-        n = len(a["time"])
-        if n < 3:
+        """Summary plus the engine's gait analysis (the numbers ``vpp evaluate`` prints): R² and
+        the IP (``ip_x``, ``ip_z``, relative to the CoM) pooled over single support with
+        estimator A (``method="vielemeyer"``) or least squares (``"lsq"``), collision fraction,
+        MoS range, steadiness and heel strikes, from 5 s on (the aperiodic start of model-spec
+        §13 is skipped; a run shorter than 10 s is analysed over its second half). If the
+        analysis fails, ``r2_error`` says why."""
+        if method not in ("vielemeyer", "lsq"):
+            raise MetricsError(f"method = {method!r} must be 'vielemeyer' or 'lsq'")
+        out = {k: v for k, v in self.summary.items() if k not in ("analysis", "analysis_error")}
+        m = self.summary.get("analysis")
+        if m is None:
+            out["r2_error"] = self.summary.get("analysis_error", "no analysis")
             return out
-        w = slice(n // 2, n)
-        grf, cop, com = a["grf"][w], a["cop"][w], a["com"][w]
-        left, right = grf[:, 1] > 1.0, grf[:, 3] > 1.0
-        xs, zs, fxs, fzs = [], [], [], []
-        for side, mask in ((0, left & ~right), (2, right & ~left)):
-            xs.append(cop[mask, side] - com[mask, 0])
-            zs.append(cop[mask, side + 1] - com[mask, 1])
-            fxs.append(grf[mask, side])
-            fzs.append(grf[mask, side + 1])
-        try:
-            ipx, ipz, r2 = _metrics.ip_r2(np.concatenate(xs), np.concatenate(zs), np.concatenate(fxs), np.concatenate(fzs), method)
-            out.update(ip_x=ipx, ip_z=ipz, r2=r2)
-        except MetricsError as e:
-            out["r2_error"] = str(e)
-        total = grf[:, [0, 1]] + grf[:, [2, 3]]
-        try:
-            out["collision_fraction"] = _metrics.collision_fraction(total[:, 0], total[:, 1], a["com_vel"][w, 0], a["com_vel"][w, 1])
-        except MetricsError as e:
-            out["collision_fraction_error"] = str(e)
+        if method == "lsq":
+            out.update(r2=m["r2_lsq"], ip_x=m["ip_lsq_x_m"], ip_z=m["ip_lsq_z_m"])
+        else:
+            out.update(r2=m["r2"], ip_x=m["ip_x_m"], ip_z=m["ip_z_m"])
+        for k in ("collision_fraction", "mos_range_m", "steady", "heel_strikes", "window_start_s"):
+            out[k] = m[k]
         return out
 
 
