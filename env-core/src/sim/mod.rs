@@ -235,6 +235,15 @@ pub enum FallReason {
     },
 }
 
+impl FallReason {
+    /// The mass matrix (or the implicit operator built on it) lost positive definiteness.
+    fn not_positive_definite() -> Self {
+        FallReason::Diverged {
+            what: "mass matrix not positive definite".into(),
+        }
+    }
+}
+
 impl std::fmt::Display for FallReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -478,9 +487,7 @@ impl Walker {
             trigger: self.options.friction_trigger,
         };
         let next = integrator::integrate(&self.plant, self.options.scheme, h, &x, &ev, &mut inputs)
-            .ok_or_else(|| FallReason::Diverged {
-                what: "mass matrix not positive definite".into(),
-            })?;
+            .ok_or_else(FallReason::not_positive_definite)?;
         if let Some(i) = next.iter().position(|v| !v.is_finite()) {
             return Err(FallReason::Diverged {
                 what: format!("state component {i} became {}", next[i]),
@@ -610,9 +617,7 @@ impl Walker {
         let load = self
             .plant
             .load_signal(x, ev)
-            .ok_or_else(|| FallReason::Diverged {
-                what: "mass matrix not positive definite".into(),
-            })?;
+            .ok_or_else(FallReason::not_positive_definite)?;
         let contact = self.leg_contacts();
         let legs = Leg::BOTH.map(|leg| {
             let i = leg.index();
