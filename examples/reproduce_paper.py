@@ -3,7 +3,7 @@
     PYTHONPATH=py-gym/python .venv/bin/python examples/reproduce_paper.py [OUT_DIR]
 
 Writes into OUT_DIR (default ``figures/``): fig2_<gait>.png, fig3_<gait>.png and gait_<gait>.gif
-for ``default``, ``ip`` (results/ip_gait.json) and ``non_ip`` (results/non_ip_gait.json), and
+(plus .mp4 with imageio-ffmpeg) for ``default``, ``ip`` (results/ip_gait.json) and ``non_ip`` (results/non_ip_gait.json), and
 fig4.png from results/fig4_sample.csv with the default gait marked.
 """
 
@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 import vppwalker
-from vppwalker import plots
+from vppwalker import figures, plots
 
 ROOT = Path(__file__).resolve().parents[1]
 GAITS = {"default": None, "ip": ROOT / "results/ip_gait.json", "non_ip": ROOT / "results/non_ip_gait.json"}
@@ -36,13 +36,10 @@ def main(out: Path) -> None:
     default_point = None
     for name, path in GAITS.items():
         params = None if path is None else vppwalker.params.load(path)
-        traj = vppwalker.simulate(params, seconds=20.0)
-        m = traj.metrics()
+        files, m = figures.gait_figures(name, params, out, seconds=20.0, fps=20, animation_seconds=3.0)
         print(f"{name:8s} R² {m.get('r2', float('nan')):8.3f}  speed {m['speed_mps']:.3f} m/s  "
-              f"CF {m.get('collision_fraction', float('nan')):.3f}  fell {m['fell']}")
-        plots.save(plots.ip_plot(traj), out / f"fig2_{name}.png")
-        plots.save(plots.stance_plot(traj), out / f"fig3_{name}.png")
-        plots.animate(traj, out / f"gait_{name}.gif", fps=20, seconds=3.0)
+              f"CF {m.get('collision_fraction', float('nan')):.3f}  fell {m['fell']}  "
+              f"-> {', '.join(f.name for f in files)}")
         if name == "default":
             default_point = (m["r2"], m["collision_fraction"], max_stepdown(params))
     plots.save(plots.fig4(ROOT / "results/fig4_sample.csv", default=default_point), out / "fig4.png")

@@ -25,9 +25,11 @@ pkgs=()
 need gymnasium || pkgs+=("gymnasium==1.4.*")
 need pytest || pkgs+=("pytest")
 need numpy || pkgs+=("numpy")
-# Figures and animations (vppwalker.plots); MP4 also needs imageio-ffmpeg (optional).
+# Figures and animations (vppwalker.plots, vppwalker.figures); imageio-ffmpeg (a wheel that
+# bundles an ffmpeg binary, ~30 MB) writes the MP4s.
 need matplotlib || pkgs+=("matplotlib")
 need imageio || pkgs+=("imageio")
+need imageio_ffmpeg || pkgs+=("imageio-ffmpeg")
 # Remote client (vppwalker.remote): same minor as the zenoh crate of zenoh-bridge (~1.10).
 "$PY" -c "import zenoh, sys; sys.exit(not zenoh.__version__.startswith('1.10.'))" 2>/dev/null || pkgs+=("eclipse-zenoh==1.10.*")
 if [ -z "${VPP_LEAN:-}" ]; then

@@ -11,15 +11,17 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -- -D warnings
 echo "== cargo test (release-optimised test profile)"
 cargo test --workspace --release
-echo "== vpp-bridge release binary (used by py-gym/tests/test_remote.py)"
+echo "== release binaries vpp and vpp-bridge (used by py-gym/tests/test_reproduce.py, test_remote.py)"
+cargo build --release -p env-core --bins
 cargo build --release -p zenoh-bridge
 
 echo "== python env + maturin develop --release"
 PY=$(bash scripts/python-env.sh | tail -1)
 echo "== pytest py-gym/tests"
 set +e
-# The remote tests start vpp-bridge servers on free loopback ports; require the binary here.
-VPP_REQUIRE_BRIDGE=1 "$PY" -m pytest -q py-gym/tests
+# The remote tests start vpp-bridge servers on free loopback ports and the reproduce test runs
+# vpp; require both binaries here (elsewhere those tests skip without them).
+VPP_REQUIRE_BRIDGE=1 VPP_REQUIRE_BINARIES=1 "$PY" -m pytest -q py-gym/tests
 rc=$?
 set -e
 # 5 = no tests collected: not a failure of this script.

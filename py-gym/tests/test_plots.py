@@ -98,3 +98,19 @@ def test_animate_frame_count(traj, tmp_path):
     assert len(frames) == round(fps * seconds) + 1
     assert frames[0].shape[:2] == (180, 240)
     assert not np.array_equal(frames[0], frames[-1])  # the walker moves
+
+
+def test_animate_writes_an_mp4_with_the_same_frames(traj, tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    fps, seconds = 10, 1.0
+    written = plots.animate(traj, tmp_path / "gait.gif", fps=fps, seconds=seconds, size=(240, 180))
+    assert [p.name for p in written] == ["gait.gif", "gait.mp4"]
+    reader = imageio.get_reader(written[1], format="FFMPEG")
+    try:
+        assert reader.get_meta_data()["fps"] == fps
+        frames = [f for f in reader]
+    finally:
+        reader.close()
+    assert len(frames) == round(fps * seconds) + 1
+    # Same size as the GIF (H.264 wants even sizes; 240 x 180 is).
+    assert frames[0].shape[:2] == (180, 240)

@@ -4,7 +4,7 @@
 //! the gait metrics of metrics-spec §2–§4; `vpp stepdown` runs the step-down protocol of
 //! metrics-spec §6; `vpp params` prints parameter files.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -242,6 +242,14 @@ struct ReproduceArgs {
     /// Largest step-down tried per gait (m), in steps of 1 cm.
     #[arg(long, default_value_t = StepDownOptions::default().max_height)]
     max_stepdown: f64,
+    /// Do not draw the figures and animations. Drawing them needs the Python package
+    /// `vppwalker` with matplotlib and imageio (`scripts/python-env.sh` installs them).
+    #[arg(long)]
+    no_figures: bool,
+    /// Python interpreter with `vppwalker` installed (default: $VPP_PYTHON, else
+    /// ./.venv/bin/python if present, else python3).
+    #[arg(long)]
+    python: Option<PathBuf>,
     #[command(flatten)]
     common: RunArgs,
 }
@@ -467,6 +475,56 @@ fn reproduce_study(args: &ReproduceArgs) -> Result<Summary, OptimizeError> {
     })
 }
 
+/// The interpreter that draws the figures: `--python`, else `$VPP_PYTHON`, else the project's
+/// venv (`scripts/python-env.sh` makes ./.venv), else `python3` on PATH.
+fn python_interpreter(given: Option<&Path>) -> PathBuf {
+    if let Some(p) = given {
+        return p.to_path_buf();
+    }
+    if let Some(p) = std::env::var_os("VPP_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let venv = Path::new(".venv/bin/python");
+    if venv.exists() {
+        return venv.to_path_buf();
+    }
+    PathBuf::from("python3")
+}
+
+/// Draws Fig. 2-4 and the gait animations next to `summary.json` by running
+/// `python -m vppwalker.figures OUT`. The drawing lives in the Python package (matplotlib,
+/// imageio): one code path serves this command, the quick-start and notebooks. The summary is
+/// already written when this runs, so a missing or broken Python loses nothing; the message
+/// says how to finish (`python -m vppwalker.figures OUT` by hand).
+fn draw_figures(args: &ReproduceArgs) -> ExitCode {
+    let python = python_interpreter(args.python.as_deref());
+    if !args.common.quiet {
+        eprintln!("drawing the figures with {}", python.display());
+    }
+    let status = std::process::Command::new(&python)
+        .args(["-m", "vppwalker.figures"])
+        .arg(&args.out)
+        .args(["--seconds", &args.common.seconds.to_string()])
+        .stdout(if args.common.quiet {
+            std::process::Stdio::null()
+        } else {
+            std::process::Stdio::inherit()
+        })
+        .status();
+    let why = match status {
+        Ok(s) if s.success() => return ExitCode::SUCCESS,
+        Ok(s) => format!("`{} -m vppwalker.figures` failed ({s})", python.display()),
+        Err(e) => format!("cannot run {}: {e}", python.display()),
+    };
+    eprintln!(
+        "vpp: {why}. summary.json is written; draw the figures later with \
+         `python -m vppwalker.figures {}` in an environment that has vppwalker \
+         (scripts/python-env.sh), or pass --python PATH or --no-figures",
+        args.out.display()
+    );
+    ExitCode::from(3)
+}
+
 fn print_summary(s: &Summary) {
     println!(
         "{:<8} {:>10} {:>12} {:>10} {:>8} {:>12}",
@@ -655,6 +713,12 @@ fn main() -> ExitCode {
         Command::Evaluate(args) => report(evaluate(&args), args.json, print_evaluation),
         Command::Stepdown(args) => report(run_stepdown(&args), args.json, print_stepdown),
         Command::Optimize(args) => report(optimize(&args), false, print_run),
-        Command::Reproduce(args) => report(reproduce_study(&args), false, print_summary),
+        Command::Reproduce(args) => {
+            let code = report(reproduce_study(&args), false, print_summary);
+            if code != ExitCode::SUCCESS || args.no_figures {
+                return code;
+            }
+            draw_figures(&args)
+        }
     }
 }

@@ -196,7 +196,8 @@ def fig4(summary_or_archive: "str | os.PathLike[str] | Sequence[dict[str, Any]]"
             ax.plot([default[0]], [dv], "*", color="tab:purple", ms=14, mec="k", label="default gait")
         ax.set_ylabel(label)
         ax.set_xscale("symlog", linthresh=1.0)
-        ax.set_xlim(lo * 1.2 - 0.1, 1.0)
+        # Non-IP gaits reach R² ≪ 0; with none, start at 0 so the IP threshold stays in view.
+        ax.set_xlim(lo * 1.2 - 0.1 if lo < 0 else 0.0, 1.0)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="upper left")
     axes[1].set_xlabel("R²")
@@ -307,6 +308,8 @@ def animate(traj: Trajectory, path: "str | os.PathLike[str]", fps: int = 30, sec
 
     if importlib.util.find_spec("imageio_ffmpeg") is not None:  # optional: pip install imageio-ffmpeg
         mp4 = out.with_suffix(".mp4")
-        imageio.mimsave(mp4, frames, fps=fps, format="FFMPEG")
+        # H.264 (yuv420p) needs even sizes; imageio pads to this block (its default, 16, would
+        # resize most frames).
+        imageio.mimsave(mp4, frames, fps=fps, format="FFMPEG", macro_block_size=2)
         written.append(mp4)
     return written
