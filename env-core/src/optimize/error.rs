@@ -50,6 +50,10 @@ pub enum OptimizeError {
         /// The parser's message.
         message: String,
     },
+    /// A [`super::run::CandidateEvaluator`] failed (e.g. no server left to walk a share of a
+    /// generation on); the message says which candidates and why.
+    #[error("candidate evaluation failed: {0}")]
+    Evaluation(String),
     /// A checkpoint was written by a run with other settings than the one resuming it.
     #[error("checkpoint {path} belongs to another run: {what} differs (checkpoint {checkpoint}, now {now})")]
     CheckpointMismatch {

@@ -8,11 +8,13 @@
 //! | [`space`] | named reflex parameters ↔ normalised CMA-ES coordinates | model-spec §9.4, metrics-spec §7.3 |
 //! | [`archive`] | steady gaits (JSON lines), checkpoint (re-derived by replay), log | design.md |
 //! | [`run`] | settings → generations in parallel → files in a run directory | §5, §7 |
+//! | [`cli`] | `vpp optimize` options → run settings, thread pool, progress lines (shared with `vpp-bridge optimize`) | — |
 //! | [`reproduce`] | the study: default gait, both runs, step-down and CF of archived gaits → summary | paper Results, §6 |
 
 #![deny(missing_docs)]
 
 pub mod archive;
+pub mod cli;
 pub mod cmaes;
 mod error;
 pub mod objective;

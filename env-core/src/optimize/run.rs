@@ -15,10 +15,16 @@
 //! # Ok::<(), env_core::optimize::OptimizeError>(())
 //! ```
 //!
-//! **Determinism.** The candidates of a generation are evaluated with rayon into a vector
-//! indexed like the candidates; each walk is deterministic and the CMA-ES draws from one
-//! ChaCha8 stream seeded by `seed`, so a run is bit-identical on any number of threads (run it
-//! inside a `rayon::ThreadPool::install` to choose the count).
+//! **Determinism.** The candidates of a generation are evaluated into a vector indexed like the
+//! candidates; each walk is deterministic and the CMA-ES draws from one ChaCha8 stream seeded by
+//! `seed`, so a run is bit-identical on any number of threads (run it inside a
+//! `rayon::ThreadPool::install` to choose the count).
+//!
+//! **Where candidates are walked.** [`run`] and [`Optimizer::step`] walk them locally with
+//! rayon ([`LocalEvaluator`]); [`run_with`] and [`Optimizer::step_with`] take any
+//! [`CandidateEvaluator`], e.g. zenoh-bridge's remote evaluator that farms a generation out to
+//! `vpp-bridge serve` processes. The CMA-ES only sees the costs in candidate order, so any
+//! evaluator that returns the local outcomes gives the local run, file for file.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -224,6 +230,52 @@ impl<F: FnMut(&GenerationReport)> GenerationObserver for F {
     }
 }
 
+/// One generation's candidates, as handed to a [`CandidateEvaluator`].
+#[derive(Debug, Clone, Copy)]
+pub struct CandidateBatch<'a> {
+    /// The run's base model. Every candidate equals it except in `reflex` (a [`ParamSpace`]
+    /// only sets reflex parameters), so a remote evaluator can send the base once and one
+    /// reflex vector per candidate.
+    pub base: &'a Model,
+    /// Candidate k's model, in candidate order.
+    pub models: &'a [Model],
+    /// Simulation options of every walk.
+    pub sim: &'a SimOptions,
+    /// The staged objective.
+    pub objective: &'a ObjectiveOptions,
+}
+
+/// Walks and scores the candidates of one generation (the seam between the CMA-ES loop and
+/// where the walks run).
+///
+/// Contract: return one `(Outcome, Score)` per model of `batch.models`, in the same order, each
+/// what [`evaluate`]`(model, batch.sim, batch.objective)` returns. A run is then bit-identical
+/// to a local one whatever the evaluator does in between (threads, servers, retries).
+pub trait CandidateEvaluator {
+    /// Evaluates `batch`; an `Err` stops the run (its checkpoint keeps the generations before).
+    fn evaluate(
+        &mut self,
+        batch: &CandidateBatch<'_>,
+    ) -> Result<Vec<(Outcome, Score)>, OptimizeError>;
+}
+
+/// The default evaluator: every candidate on the current rayon pool.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LocalEvaluator;
+
+impl CandidateEvaluator for LocalEvaluator {
+    fn evaluate(
+        &mut self,
+        batch: &CandidateBatch<'_>,
+    ) -> Result<Vec<(Outcome, Score)>, OptimizeError> {
+        batch
+            .models
+            .par_iter()
+            .map(|m| evaluate(m, batch.sim, batch.objective))
+            .collect()
+    }
+}
+
 /// The CMA-ES over a [`ParamSpace`] with the staged objective, one generation per
 /// [`Optimizer::step`]; files are the caller's business (see [`run`]).
 #[derive(Debug)]
@@ -342,12 +394,60 @@ impl Optimizer {
     /// Samples, evaluates (in parallel, on the current rayon pool) and tells one generation.
     /// Returns the results in candidate order.
     pub fn step(&mut self) -> Result<Vec<CandidateResult>, OptimizeError> {
-        let generation = self.es.ask(&mut self.rng);
-        let results = generation
+        self.step_with(&mut LocalEvaluator)
+    }
+
+    /// [`Optimizer::step`] with the walks done by `evaluator`.
+    ///
+    /// # Errors
+    /// The evaluator's error, or [`OptimizeError::Evaluation`] when it returns another number
+    /// of results than candidates; nothing is told then, so the run can go on with another
+    /// evaluator.
+    pub fn step_with(
+        &mut self,
+        evaluator: &mut dyn CandidateEvaluator,
+    ) -> Result<Vec<CandidateResult>, OptimizeError> {
+        // Ask on a copy of the generator: a failed evaluation leaves the run where it was.
+        let mut rng = self.rng.clone();
+        let generation = self.es.ask(&mut rng);
+        let models = generation
             .candidates()
-            .par_iter()
-            .map(|u| self.evaluate(u.as_slice()))
+            .iter()
+            .map(|u| self.model_of(u.as_slice()))
             .collect::<Result<Vec<_>, _>>()?;
+        let batch = CandidateBatch {
+            base: &self.config.base,
+            models: &models,
+            sim: &self.config.sim,
+            objective: &self.config.objective,
+        };
+        let scored = evaluator.evaluate(&batch)?;
+        if scored.len() != models.len() {
+            return Err(OptimizeError::Evaluation(format!(
+                "{} results for {} candidates",
+                scored.len(),
+                models.len()
+            )));
+        }
+        let results: Vec<CandidateResult> = generation
+            .candidates()
+            .iter()
+            .zip(&models)
+            .zip(scored)
+            .map(|((u, model), (outcome, score))| CandidateResult {
+                u: u.as_slice().to_vec(),
+                params: self
+                    .space
+                    .names()
+                    .iter()
+                    .cloned()
+                    .zip(self.space.values(&model.reflex))
+                    .collect(),
+                outcome,
+                score,
+            })
+            .collect();
+        self.rng = rng;
         let f: Vec<f64> = results.iter().map(|r| r.score.cost).collect();
         self.es.tell(generation, &f)?;
         self.fitness.push(f);
@@ -361,18 +461,6 @@ impl Optimizer {
             }
         }
         Ok(results)
-    }
-
-    fn evaluate(&self, u: &[f64]) -> Result<CandidateResult, OptimizeError> {
-        let model = self.model_of(u)?;
-        let (outcome, score) = evaluate(&model, &self.config.sim, &self.config.objective)?;
-        let values = self.space.values(&model.reflex);
-        Ok(CandidateResult {
-            u: u.to_vec(),
-            params: self.space.names().iter().cloned().zip(values).collect(),
-            outcome,
-            score,
-        })
     }
 
     /// The checkpoint of the run so far.
@@ -423,6 +511,20 @@ pub fn run(
     dir: &Path,
     observer: &mut dyn GenerationObserver,
 ) -> Result<RunSummary, OptimizeError> {
+    run_with(config, dir, observer, &mut LocalEvaluator)
+}
+
+/// [`run`] with the walks done by `evaluator` (the files are the same for any evaluator that
+/// keeps the [`CandidateEvaluator`] contract, apart from the wall-clock columns).
+///
+/// # Errors
+/// As [`run`], and the evaluator's errors.
+pub fn run_with(
+    config: &RunConfig,
+    dir: &Path,
+    observer: &mut dyn GenerationObserver,
+    evaluator: &mut dyn CandidateEvaluator,
+) -> Result<RunSummary, OptimizeError> {
     std::fs::create_dir_all(dir).map_err(|e| OptimizeError::io(dir, e))?;
     let (checkpoint_path, archive_path, log_path, best_path) = (
         dir.join(CHECKPOINT_FILE),
@@ -465,7 +567,7 @@ pub fn run(
     let started = std::time::Instant::now();
     while opt.stop().is_empty() {
         let g = opt.generation();
-        let results = opt.step()?;
+        let results = opt.step_with(evaluator)?;
         let base_eval = opt.cmaes().evaluations() - results.len();
         let records: Vec<ArchiveRecord> = results
             .iter()

@@ -1,0 +1,200 @@
+//! The command-line face of an optimisation run: clap options → [`RunConfig`], the thread pool,
+//! progress lines and the final summary. Shared by `vpp optimize` and `vpp-bridge optimize`, so
+//! both take the same options and build the same run from them (and so write the same files).
+
+use std::path::PathBuf;
+
+use clap::ValueEnum;
+
+use super::objective::Task;
+use super::run::{GenerationReport, RunConfig, RunSummary, DEFAULT_SIGMA0};
+use super::OptimizeError;
+use crate::metrics::gait::DEFAULT_SKIP_SECONDS;
+use crate::Model;
+
+/// Stage-3 task on the command line.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum TaskArg {
+    /// Non-IP gait: J = R² (paper eq. 1).
+    #[value(name = "min_r2")]
+    MinR2,
+    /// IP gait: J = 1 − R² + |v − v_tgt| (paper eq. 2).
+    #[value(name = "max_r2")]
+    MaxR2,
+    /// J = |v − v_tgt|.
+    Speed,
+    /// J = mechanical cost of transport.
+    Cot,
+}
+
+/// Options of one optimisation run (`vpp optimize`).
+#[derive(clap::Args, Debug)]
+pub struct OptimizeArgs {
+    /// Stage-3 task.
+    #[arg(long, value_enum)]
+    pub task: TaskArg,
+    /// Target speed of `max_r2` and `speed` (m/s).
+    #[arg(long, default_value_t = 1.25)]
+    pub target_speed: f64,
+    /// Start model (JSON parameter file); the GH2010 defaults if absent.
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Generations (a resumed run continues up to this count).
+    #[arg(long, default_value_t = 100)]
+    pub generations: usize,
+    /// Seed, threads, walk length, quiet.
+    #[command(flatten)]
+    pub common: RunArgs,
+    /// Start of the analysis window (s); the first seconds are aperiodic (model-spec §13).
+    #[arg(long, default_value_t = DEFAULT_SKIP_SECONDS)]
+    pub skip: f64,
+    /// Initial step size in normalised coordinates (fraction of each parameter's range).
+    #[arg(long, default_value_t = DEFAULT_SIGMA0)]
+    pub sigma0: f64,
+    /// Population size (default 4 + ⌊3 ln n⌋).
+    #[arg(long)]
+    pub lambda: Option<usize>,
+    /// Comma-separated reflex parameters to optimise (default: the 12 hip parameters of
+    /// model-spec §9.4, UNVERIFIED).
+    #[arg(long, value_delimiter = ',')]
+    pub optimize: Option<Vec<String>>,
+    /// Stage-2 speed window LO,HI (m/s): steady walks outside it count as unsteady.
+    #[arg(long, value_delimiter = ',')]
+    pub speed_window: Option<Vec<f64>>,
+    /// Output directory: best.json, archive.jsonl, log.csv, checkpoint.json.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Options shared by `optimize` and `reproduce`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Seed of the CMA-ES (`reproduce`: of the non-IP run; the IP run uses seed + 1).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Simulated time per walk (s).
+    #[arg(long, default_value_t = 20.0)]
+    pub seconds: f64,
+    /// No progress lines on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl OptimizeArgs {
+    /// The run these options describe.
+    ///
+    /// # Errors
+    /// An unreadable start model, or a speed window that is not two values.
+    pub fn config(&self) -> Result<RunConfig, OptimizeError> {
+        let task = match self.task {
+            TaskArg::MinR2 => Task::MinR2,
+            TaskArg::MaxR2 => Task::MaxR2 {
+                target_speed: self.target_speed,
+            },
+            TaskArg::Speed => Task::Speed {
+                target_speed: self.target_speed,
+            },
+            TaskArg::Cot => Task::Cot,
+        };
+        let mut config = RunConfig::new(task);
+        config.base = match &self.params {
+            Some(path) => Model::load(path)?,
+            None => Model::default(),
+        };
+        config.generations = self.generations;
+        config.seed = self.common.seed;
+        config.sigma0 = self.sigma0;
+        config.lambda = self.lambda;
+        config.objective.sim_seconds = self.common.seconds;
+        config.objective.analysis.skip_seconds = self.skip;
+        if let Some(names) = &self.optimize {
+            config.params = names.clone();
+        }
+        config.objective.speed_window = match self.speed_window.as_deref() {
+            None => None,
+            Some(&[lo, hi]) => Some([lo, hi]),
+            Some(w) => {
+                return Err(OptimizeError::InvalidOption {
+                    name: "speed_window",
+                    value: format!("{w:?}"),
+                    reason: "needs two values LO,HI",
+                })
+            }
+        };
+        Ok(config)
+    }
+}
+
+/// Runs `f` on a pool of `threads` workers (all cores when `None`).
+///
+/// # Errors
+/// `threads = 0`, a pool that cannot start, or `f`'s error.
+pub fn with_threads<T: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> Result<T, OptimizeError> + Send,
+) -> Result<T, OptimizeError> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        if t == 0 {
+            return Err(OptimizeError::InvalidOption {
+                name: "threads",
+                value: t.to_string(),
+                reason: "must be at least 1",
+            });
+        }
+        builder = builder.num_threads(t);
+    }
+    let pool = builder.build().map_err(|e| OptimizeError::InvalidOption {
+        name: "threads",
+        value: format!("{threads:?} ({e})"),
+        reason: "cannot start the thread pool",
+    })?;
+    pool.install(f)
+}
+
+/// Progress on stderr: one line per generation with the best cost and R².
+pub fn progress_line(task: &'static str, quiet: bool) -> impl FnMut(&GenerationReport) {
+    move |g: &GenerationReport| {
+        if quiet {
+            return;
+        }
+        let o = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+        eprintln!(
+            "[{task}] gen {:>4}  evals {:>5}  sigma {:.4}  gen best {:.4} ({:?}, R² {})  best {:.4} (R² {}, v {})  fell/unsteady/steady {}/{}/{}  archived {}  {:.0} s",
+            g.generation,
+            g.evaluations,
+            g.sigma,
+            g.gen_best_cost,
+            g.gen_best_stage,
+            o(g.gen_best_r2),
+            g.best_cost,
+            o(g.best_r2),
+            o(g.best_speed_mps),
+            g.stages[0],
+            g.stages[1],
+            g.stages[2],
+            g.archived,
+            g.wall_seconds
+        );
+    }
+}
+
+/// Prints the end-of-run summary on stdout.
+pub fn print_run(s: &RunSummary) {
+    println!("generations     {}", s.generations);
+    println!("evaluations     {}", s.evaluations);
+    println!("best cost       {:.6}", s.best_cost);
+    if let Some(b) = &s.best {
+        let m = &b.metrics;
+        println!(
+            "best gait       R² {:.4}  speed {:.3} m/s  step {:.3} m  CF {:.3}  MoS range {:.5} m",
+            m.r2, m.speed_mps, m.step_length_m, m.collision_fraction, m.mos_range_m
+        );
+    }
+    println!("archived        {} steady gaits", s.archived);
+    println!("stopped         {}", s.stopped.join("; "));
+    println!("wall time       {:.1} s", s.wall_seconds);
+}
