@@ -38,9 +38,10 @@ pub enum Kind {
     StepRequest = 5,
     /// `step` reply: the batch buffers.
     StepReply = 6,
-    /// `eval` query: `params`, optional `seconds`, `task`.
+    /// `eval` query: `params`, optional `seconds`, `task`, `model`, `sim`, `objective`.
     EvalRequest = 7,
-    /// `eval` reply: `cost`, `metrics`, `metric_names`.
+    /// `eval` reply: `cost`, `metrics`, `metric_names`, `outcome`, `outcome_names`, `fall`,
+    /// `metrics_error`.
     EvalReply = 8,
     /// Rollout publication: a trajectory chunk.
     Chunk = 9,
@@ -92,6 +93,37 @@ pub enum ErrorCode {
     NoSession = 6,
     /// A server-side failure.
     Internal = 7,
+}
+
+impl ErrorCode {
+    /// All codes.
+    pub const ALL: [ErrorCode; 7] = [
+        ErrorCode::Malformed,
+        ErrorCode::Version,
+        ErrorCode::WrongKind,
+        ErrorCode::BadRequest,
+        ErrorCode::Env,
+        ErrorCode::NoSession,
+        ErrorCode::Internal,
+    ];
+
+    /// The code of an error reply's `code` field, if known.
+    pub fn from_code(code: u32) -> Option<ErrorCode> {
+        ErrorCode::ALL.iter().copied().find(|c| *c as u32 == code)
+    }
+
+    /// Its name in `PROTOCOL.md` (`malformed`, `bad_request`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorCode::Malformed => "malformed",
+            ErrorCode::Version => "version",
+            ErrorCode::WrongKind => "wrong_kind",
+            ErrorCode::BadRequest => "bad_request",
+            ErrorCode::Env => "env",
+            ErrorCode::NoSession => "no_session",
+            ErrorCode::Internal => "internal",
+        }
+    }
 }
 
 /// Element type codes.
@@ -481,6 +513,14 @@ impl Message {
         match &f.data {
             Data::F32(v) if f.shape == shape => Ok(v),
             _ => Err(type_err(f, &format!("float32 {shape:?}"))),
+        }
+    }
+    /// A required f64 array of exactly `shape`.
+    pub fn f64_array(&self, name: &str, shape: &[u32]) -> Result<&[f64], FieldError> {
+        let f = self.get(name)?;
+        match &f.data {
+            Data::F64(v) if f.shape == shape => Ok(v),
+            _ => Err(type_err(f, &format!("float64 {shape:?}"))),
         }
     }
     /// A required f64 array with `cols` columns (any number of rows); returns (rows, data).

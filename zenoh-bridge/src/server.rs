@@ -21,7 +21,7 @@ use zenoh::query::Query;
 use zenoh::{Session, Wait};
 
 use crate::codec::{Data, ErrorCode, Kind, Message, VERSION};
-use crate::eval::{self, Task, METRIC_NAMES};
+use crate::eval::{self, EvalSettings, METRIC_NAMES};
 use crate::keys::ServerKeys;
 use crate::BridgeError;
 
@@ -572,35 +572,20 @@ fn publish_rollouts(r: &Rollouts, opts: &ServerOptions, id: u64, s: &mut ClientS
 fn handle_eval(shared: &Shared, msg: &Message) -> Result<Message, Failure> {
     expect(msg, Kind::EvalRequest)?;
     let (k, params) = msg.f64_rows("params", ReflexParams::COUNT as u32)?;
-    if k > 4096 {
+    if k > eval::MAX_CANDIDATES {
         return Err(Failure(
             ErrorCode::BadRequest,
-            format!("{k} candidates in one request (at most 4096)"),
+            format!(
+                "{k} candidates in one request (at most {})",
+                eval::MAX_CANDIDATES
+            ),
         ));
     }
-    let seconds = msg.scalar_f64("seconds")?.unwrap_or(10.0);
-    if !(seconds.is_finite() && seconds > 0.0 && seconds <= 600.0) {
-        return Err(Failure(
-            ErrorCode::BadRequest,
-            format!("seconds = {seconds} must be in (0, 600]"),
-        ));
-    }
-    let task = Task::parse(msg.text("task")?.unwrap_or("max_r2"))
-        .map_err(|e| Failure(ErrorCode::BadRequest, e))?;
     let spec = &shared.opts.spec.spec;
-    let results = eval::evaluate_all(&spec.model, &spec.sim, params, seconds, task)
+    let settings = EvalSettings::of_request(msg, &spec.model, &spec.sim)
+        .map_err(|e| Failure(ErrorCode::BadRequest, e))?;
+    let results = settings
+        .evaluate_all(params)
         .map_err(|e| Failure(ErrorCode::Env, e))?;
-    let m = METRIC_NAMES.len();
-    Ok(Message::new(Kind::EvalReply, 0)
-        .with(
-            "cost",
-            vec![k as u32],
-            Data::F64(results.iter().map(|r| r.cost).collect()),
-        )
-        .with(
-            "metrics",
-            vec![k as u32, m as u32],
-            Data::F64(results.iter().flat_map(|r| r.metrics).collect()),
-        )
-        .with_str("metric_names", METRIC_NAMES.join(",")))
+    Ok(eval::reply(&results))
 }
