@@ -23,6 +23,9 @@ pub struct SessionOptions {
     pub connect: Vec<String>,
     /// `peer`, `client` or `router` (overrides the file's).
     pub mode: Option<String>,
+    /// A client of servers (`vpp-bridge optimize`): without a file or `listen` it listens
+    /// nowhere instead of on [`DEFAULT_LISTEN`], so it never takes a server's port.
+    pub client: bool,
 }
 
 fn insert(c: &mut Config, key: &str, json5: &str) -> Result<(), BridgeError> {
@@ -46,7 +49,9 @@ impl SessionOptions {
                 insert(&mut c, "mode", "\"peer\"")?;
                 insert(&mut c, "scouting/multicast/enabled", "false")?;
                 insert(&mut c, "scouting/gossip/enabled", "false")?;
-                let listen = if self.listen.is_empty() {
+                let listen = if self.listen.is_empty() && self.client {
+                    Vec::new()
+                } else if self.listen.is_empty() {
                     vec![DEFAULT_LISTEN.to_string()]
                 } else {
                     self.listen.clone()

@@ -8,8 +8,10 @@
 //! | [`codec`] | bytes ↔ [`codec::Message`] (protocol v1: header + named little-endian arrays) |
 //! | [`keys`] | namespace, server name → key expressions |
 //! | [`config`] | command-line options or a Zenoh config file → loopback-safe `zenoh::Config` |
-//! | [`eval`] | model + reflex vectors → staged costs and metrics (distributed CMA-ES) |
+//! | [`eval`] | model + reflex vectors + sim/objective settings → outcomes, staged costs; eval messages |
 //! | [`server`] | a Zenoh session + [`server::ServerOptions`] → queryables, liveliness, rollouts |
+//! | [`client`] | requests to one server, discovery, [`client::RemoteBatchEnv`] (reset/step over the wire) |
+//! | [`farm`] | a CMA-ES generation → shares over the `eval` of several servers → outcomes (distributed CMA-ES) |
 //!
 //! ```
 //! use vpp_bridge::codec::{Data, Kind, Message};
@@ -23,9 +25,11 @@
 
 #![deny(missing_docs)]
 
+pub mod client;
 pub mod codec;
 pub mod config;
 pub mod eval;
+pub mod farm;
 pub mod keys;
 pub mod server;
 
@@ -41,4 +45,7 @@ pub enum BridgeError {
     /// Zenoh failed (session, declarations).
     #[error("zenoh: {0}")]
     Zenoh(String),
+    /// An optimisation run failed (settings, files, or a generation no server could walk).
+    #[error(transparent)]
+    Optimize(#[from] env_core::optimize::OptimizeError),
 }

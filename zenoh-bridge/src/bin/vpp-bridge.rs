@@ -1,4 +1,6 @@
 //! `vpp-bridge serve`: serve VppWalker environments and reflex evaluation over Zenoh.
+//! `vpp-bridge optimize`: `vpp optimize` with each generation walked by the `eval` of the
+//! servers (same options, same output directory).
 //!
 //! Typical usage (loopback only, multicast and gossip scouting off unless a config file says
 //! otherwise):
@@ -6,17 +8,24 @@
 //! ```text
 //! vpp-bridge serve --envs 16 --name s0 --listen tcp/127.0.0.1:7447
 //! vpp-bridge serve --envs 16 --action-mode reflex --namespace lab --config zenoh.json5
+//! vpp-bridge optimize --task max_r2 --out runs/ip --connect tcp/127.0.0.1:7447 \
+//!     --connect tcp/127.0.0.1:7448 --expect 2
 //! ```
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use std::time::Duration;
+
 use clap::{Parser, Subcommand};
 use env_core::env::{ActionMode, EnvSpec};
+use env_core::optimize::cli::{print_run, progress_line, with_threads, OptimizeArgs};
+use env_core::optimize::run::{run_with, RunSummary};
 use vpp_bridge::config::SessionOptions;
+use vpp_bridge::farm::{RemoteEvaluator, Servers};
 use vpp_bridge::server::{serve, ServerOptions};
 use vpp_bridge::BridgeError;
-use zenoh::Wait;
+use zenoh::{Session, Wait};
 
 #[derive(Parser)]
 #[command(
@@ -33,6 +42,66 @@ struct Cli {
 enum Command {
     /// Serve a batched env (info/reset/step), reflex evaluation (eval) and rollouts.
     Serve(ServeArgs),
+    /// `vpp optimize` with the candidates of each generation walked by the `eval` queryables
+    /// of the servers of a namespace (same options and output directory; the run is
+    /// bit-identical to a local one with the same seed).
+    Optimize(OptimizeRemoteArgs),
+}
+
+/// Zenoh session options shared by every command.
+#[derive(clap::Args)]
+struct NetArgs {
+    /// Zenoh JSON5 config file (replaces the loopback defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Listen endpoint(s). Without --config, `serve` listens on tcp/127.0.0.1:7447 by default
+    /// and `optimize` nowhere.
+    #[arg(long)]
+    listen: Vec<String>,
+    /// Connect endpoint(s): a zenohd router, or (for `optimize`) each server.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// Zenoh mode: peer, client or router (a bridge that routes for others).
+    #[arg(long)]
+    mode: Option<String>,
+}
+
+impl NetArgs {
+    fn open(&self, client: bool) -> Result<Session, BridgeError> {
+        let config = SessionOptions {
+            config_file: self.config.clone(),
+            listen: self.listen.clone(),
+            connect: self.connect.clone(),
+            mode: self.mode.clone(),
+            client,
+        }
+        .build()?;
+        zenoh::open(config)
+            .wait()
+            .map_err(|e| BridgeError::Zenoh(e.to_string()))
+    }
+}
+
+#[derive(Parser)]
+struct OptimizeRemoteArgs {
+    #[command(flatten)]
+    run: OptimizeArgs,
+    /// Namespace of the servers: keys are vpp/<namespace>/<name>/eval.
+    #[arg(long, default_value = "default")]
+    namespace: String,
+    /// Comma-separated server names (default: every server alive in the namespace, found by
+    /// liveliness at each generation).
+    #[arg(long, value_delimiter = ',')]
+    servers: Option<Vec<String>>,
+    /// Servers to wait for before the first generation (without --servers).
+    #[arg(long, default_value_t = 1)]
+    expect: usize,
+    /// Seconds a server may take for its share of a generation before it counts as lost
+    /// (its share then goes to the others).
+    #[arg(long, default_value_t = 600.0)]
+    timeout: f64,
+    #[command(flatten)]
+    net: NetArgs,
 }
 
 #[derive(Parser)]
@@ -52,18 +121,8 @@ struct ServeArgs {
     /// Server name (default: s<pid>).
     #[arg(long)]
     name: Option<String>,
-    /// Zenoh JSON5 config file (replaces the loopback defaults).
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Listen endpoint(s); default tcp/127.0.0.1:7447 when no --config is given.
-    #[arg(long)]
-    listen: Vec<String>,
-    /// Connect endpoint(s), e.g. a zenohd router.
-    #[arg(long)]
-    connect: Vec<String>,
-    /// Zenoh mode: peer, client or router (a bridge that routes for others).
-    #[arg(long)]
-    mode: Option<String>,
+    #[command(flatten)]
+    net: NetArgs,
     /// BatchEnv threads per session (1 = sequential).
     #[arg(long, default_value_t = 1)]
     threads: usize,
@@ -99,16 +158,7 @@ fn run(args: ServeArgs) -> Result<(), BridgeError> {
         })?;
     }
     let spec = spec.validate()?;
-    let config = SessionOptions {
-        config_file: args.config.clone(),
-        listen: args.listen.clone(),
-        connect: args.connect.clone(),
-        mode: args.mode.clone(),
-    }
-    .build()?;
-    let session = zenoh::open(config)
-        .wait()
-        .map_err(|e| BridgeError::Zenoh(e.to_string()))?;
+    let session = args.net.open(false)?;
     let opts = ServerOptions {
         namespace: args.namespace,
         name: args
@@ -124,10 +174,42 @@ fn run(args: ServeArgs) -> Result<(), BridgeError> {
     serve(&session, opts)
 }
 
+fn optimize(args: OptimizeRemoteArgs) -> Result<RunSummary, BridgeError> {
+    let config = args.run.config()?;
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        return Err(BridgeError::Config(format!(
+            "--timeout {} must be a positive number of seconds",
+            args.timeout
+        )));
+    }
+    let session = args.net.open(true)?;
+    let servers = match args.servers {
+        Some(names) => Servers::Named(names),
+        None => Servers::Discover {
+            expect: args.expect.max(1),
+        },
+    };
+    let mut evaluator = RemoteEvaluator::new(
+        &session,
+        &args.namespace,
+        servers,
+        Duration::from_secs_f64(args.timeout),
+    );
+    evaluator.verbose = !args.run.common.quiet;
+    let mut progress = progress_line(config.objective.task.name(), args.run.common.quiet);
+    let out = &args.run.out;
+    let summary = with_threads(args.run.common.threads, || {
+        run_with(&config, out, &mut progress, &mut evaluator)
+    })?;
+    let _ = session.close().wait();
+    Ok(summary)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Serve(args) => run(args),
+        Command::Optimize(args) => optimize(args).map(|s| print_run(&s)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,498 @@
+//! Rust clients of `vpp-bridge serve` (`PROTOCOL.md`): a request/reply helper for one server
+//! ([`Server`], [`Pending`]), discovery by liveliness ([`discover`]) and a batched env over the
+//! wire with the buffers of env-core's `BatchEnv` ([`RemoteBatchEnv`]).
+//!
+//! Every request goes out with `CongestionControl::Block` (the reply takes the query's), no
+//! consolidation (a reply is handed over as it arrives, not when the query is finalised) and
+//! a timeout. A reply that never comes — the server was killed, its session closed, or it is
+//! not there — is [`ClientError::Gone`]; Zenoh finalises a query when the link to the only
+//! queryable drops, so a killed server is noticed at once, a hung one after the timeout.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use env_core::env::{AutoresetMode, BatchBuffers, RewardTerm, GAIT_STATS};
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::qos::CongestionControl;
+use zenoh::query::{ConsolidationMode, Querier, Reply};
+use zenoh::{Session, Wait};
+
+use crate::codec::{Data, ErrorCode, Kind, Message};
+use crate::keys::{self, ServerKeys};
+use crate::BridgeError;
+
+/// Default time a request waits for its reply.
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Why a request failed.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum ClientError {
+    /// The server answered with an error reply.
+    #[error("{key}: server error {}: {message}", code.map_or("unknown", ErrorCode::name))]
+    Remote {
+        /// The key asked.
+        key: String,
+        /// The error code (`None` for a code this side does not know).
+        code: Option<ErrorCode>,
+        /// The server's message.
+        message: String,
+    },
+    /// No reply: the server stopped, was killed, hung past the timeout or is not there.
+    #[error("{key}: {why} (server stopped, killed or unreachable?)")]
+    Gone {
+        /// The key asked.
+        key: String,
+        /// What happened.
+        why: String,
+    },
+    /// A reply arrived but is not what the request takes (undecodable, wrong kind or fields).
+    #[error("{key}: bad reply: {message}")]
+    Protocol {
+        /// The key asked.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// Zenoh refused the request, or a name or option is invalid.
+    #[error("{0}")]
+    Setup(String),
+}
+
+impl From<BridgeError> for ClientError {
+    fn from(e: BridgeError) -> Self {
+        ClientError::Setup(e.to_string())
+    }
+}
+
+/// Request ids: unique within the process, so a reply is checked against its request.
+static NEXT_SEQ: AtomicU64 = AtomicU64::new(1);
+
+fn next_seq() -> u64 {
+    NEXT_SEQ.fetch_add(1, Ordering::Relaxed)
+}
+
+/// One server of a namespace, for requests.
+#[derive(Clone)]
+pub struct Server {
+    session: Session,
+    /// Its name (third key chunk).
+    pub name: String,
+    /// Its keys.
+    pub keys: ServerKeys,
+    /// How long a request waits for its reply.
+    pub timeout: Duration,
+}
+
+impl std::fmt::Debug for Server {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Server")
+            .field("key", &self.keys.base)
+            .field("timeout", &self.timeout)
+            .finish()
+    }
+}
+
+/// A request sent, its reply not yet read (so requests to several servers overlap).
+pub struct Pending {
+    key: String,
+    seq: u64,
+    replies: FifoChannelHandler<Reply>,
+}
+
+impl Server {
+    /// Server `name` of `namespace` on `session`.
+    pub fn new(
+        session: &Session,
+        namespace: &str,
+        name: &str,
+        timeout: Duration,
+    ) -> Result<Self, ClientError> {
+        Ok(Self {
+            session: session.clone(),
+            name: name.to_string(),
+            keys: ServerKeys::new(namespace, name)?,
+            timeout,
+        })
+    }
+
+    /// Sends `msg` (its `seq` replaced by a fresh request id) to `key`.
+    pub fn send(&self, key: &str, msg: &Message) -> Result<Pending, ClientError> {
+        let seq = next_seq();
+        let bytes = encode(key, msg, seq)?;
+        let replies = self
+            .session
+            .get(key)
+            .payload(bytes)
+            .congestion_control(CongestionControl::Block)
+            .consolidation(ConsolidationMode::None)
+            .timeout(self.timeout)
+            .wait()
+            .map_err(|e| ClientError::Setup(format!("{key}: {e}")))?;
+        Ok(Pending {
+            key: key.to_string(),
+            seq,
+            replies,
+        })
+    }
+
+    /// Sends `msg` to `key` and waits for the reply.
+    pub fn request(&self, key: &str, msg: &Message) -> Result<Message, ClientError> {
+        self.send(key, msg)?.receive()
+    }
+
+    /// The server's `info` JSON.
+    pub fn info(&self) -> Result<serde_json::Value, ClientError> {
+        let key = self.keys.info();
+        let reply = self.request(&key, &Message::new(Kind::InfoRequest, 0))?;
+        let text = expect_kind(&key, &reply, Kind::InfoReply)
+            .and_then(|_| field(&key, reply.text("info")))?;
+        serde_json::from_str(text).map_err(|e| ClientError::Protocol {
+            key,
+            message: format!("info is not JSON: {e}"),
+        })
+    }
+}
+
+fn encode(key: &str, msg: &Message, seq: u64) -> Result<Vec<u8>, ClientError> {
+    let mut msg = msg.clone();
+    msg.seq = seq;
+    msg.encode()
+        .map_err(|e| ClientError::Setup(format!("{key}: request not encodable: {e}")))
+}
+
+impl Pending {
+    /// Waits for the reply; an error reply becomes [`ClientError::Remote`].
+    pub fn receive(self) -> Result<Message, ClientError> {
+        receive(&self.key, self.seq, &self.replies)
+    }
+}
+
+fn receive(
+    key: &str,
+    seq: u64,
+    replies: &FifoChannelHandler<Reply>,
+) -> Result<Message, ClientError> {
+    receive_sized(key, seq, replies).map(|(m, _)| m)
+}
+
+/// The reply and its size on the wire.
+fn receive_sized(
+    key: &str,
+    seq: u64,
+    replies: &FifoChannelHandler<Reply>,
+) -> Result<(Message, usize), ClientError> {
+    let reply = replies.recv().map_err(|_| ClientError::Gone {
+        key: key.to_string(),
+        why: "no reply".into(),
+    })?;
+    let sample = reply.result().map_err(|e| ClientError::Gone {
+        key: key.to_string(),
+        why: format!(
+            "error reply from zenoh: {}",
+            e.payload().try_to_string().unwrap_or_default()
+        ),
+    })?;
+    let bytes = sample.payload().to_bytes();
+    let msg = Message::decode(&bytes).map_err(|e| ClientError::Protocol {
+        key: key.to_string(),
+        message: e.to_string(),
+    })?;
+    if msg.kind == Kind::Error {
+        let code = msg.scalar_u64("code").ok().flatten();
+        return Err(ClientError::Remote {
+            key: key.to_string(),
+            code: code
+                .and_then(|c| u32::try_from(c).ok())
+                .and_then(ErrorCode::from_code),
+            message: msg.text("message").ok().flatten().unwrap_or("").to_string(),
+        });
+    }
+    if msg.seq != seq {
+        return Err(ClientError::Protocol {
+            key: key.to_string(),
+            message: format!("reply to request {} for request {seq}", msg.seq),
+        });
+    }
+    Ok((msg, bytes.len()))
+}
+
+fn expect_kind(key: &str, msg: &Message, kind: Kind) -> Result<(), ClientError> {
+    if msg.kind == kind {
+        Ok(())
+    } else {
+        Err(ClientError::Protocol {
+            key: key.to_string(),
+            message: format!("got a {:?} message, expected {kind:?}", msg.kind),
+        })
+    }
+}
+
+fn field<T>(key: &str, r: Result<Option<T>, crate::codec::FieldError>) -> Result<T, ClientError> {
+    match r {
+        Ok(Some(v)) => Ok(v),
+        Ok(None) => Err(ClientError::Protocol {
+            key: key.to_string(),
+            message: "a required field is missing".into(),
+        }),
+        Err(e) => Err(ClientError::Protocol {
+            key: key.to_string(),
+            message: e.to_string(),
+        }),
+    }
+}
+
+/// Names of the servers alive in `namespace`, sorted: polls the liveliness tokens until at
+/// least `expect` answered or `timeout` passed (links and tokens come up asynchronously after
+/// a session opens).
+///
+/// # Errors
+/// [`ClientError::Gone`] when fewer than `expect` servers answered in time.
+pub fn discover(
+    session: &Session,
+    namespace: &str,
+    expect: usize,
+    timeout: Duration,
+) -> Result<Vec<String>, ClientError> {
+    let selector = keys::discover(namespace);
+    let deadline = Instant::now() + timeout;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let replies = session
+            .liveliness()
+            .get(&selector)
+            .timeout(left.clamp(Duration::from_millis(10), Duration::from_secs(1)))
+            .wait()
+            .map_err(|e| ClientError::Setup(format!("{selector}: {e}")))?;
+        let mut names: Vec<String> = Vec::new();
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.result() {
+                if let Some(name) = sample.key_expr().as_str().split('/').nth(2) {
+                    names.push(name.to_string());
+                }
+            }
+        }
+        names.sort();
+        names.dedup();
+        if names.len() >= expect.max(1) || Instant::now() >= deadline {
+            if names.len() < expect.max(1) {
+                return Err(ClientError::Gone {
+                    key: selector,
+                    why: format!(
+                        "{} of {} servers alive after {timeout:?}: {names:?}",
+                        names.len(),
+                        expect.max(1)
+                    ),
+                });
+            }
+            return Ok(names);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// A server's batch of walkers behind the buffers of env-core's `BatchEnv`: `reset` and
+/// `step` fill [`RemoteBatchEnv::buffers`] like the local calls do (`final_obs` is only
+/// meaningful where `has_final` is set).
+pub struct RemoteBatchEnv {
+    server: Server,
+    /// Pre-declared `step` querier: saves resolving the key and building the query per step.
+    step: Querier<'static>,
+    session_id: u64,
+    /// The server's `info` JSON.
+    pub info: serde_json::Value,
+    num_envs: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    /// The outputs of the last reset/step, as in `BatchEnv::buffers`.
+    pub buffers: BatchBuffers,
+    /// Size of the last step reply on the wire (bytes).
+    pub reply_bytes: usize,
+}
+
+impl std::fmt::Debug for RemoteBatchEnv {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RemoteBatchEnv")
+            .field("server", &self.server)
+            .field("session", &self.session_id)
+            .field("num_envs", &self.num_envs)
+            .finish()
+    }
+}
+
+impl RemoteBatchEnv {
+    /// Opens a client session on `server` (its `info` is fetched; no walker exists until
+    /// [`RemoteBatchEnv::reset`]). Sets `express` on the step queries: they skip Zenoh's
+    /// batching, which is what a small request waiting for its answer wants.
+    pub fn connect(server: Server) -> Result<Self, ClientError> {
+        let info = server.info()?;
+        let key = server.keys.info();
+        let dim = |name: &str| {
+            info[name]
+                .as_u64()
+                .map(|v| v as usize)
+                .ok_or_else(|| ClientError::Protocol {
+                    key: key.clone(),
+                    message: format!("info.{name} is not a count"),
+                })
+        };
+        let (num_envs, obs_dim, act_dim) = (dim("num_envs")?, dim("obs_dim")?, dim("act_dim")?);
+        let step = server
+            .session
+            .declare_querier(server.keys.step())
+            .congestion_control(CongestionControl::Block)
+            .express(true)
+            .consolidation(ConsolidationMode::None)
+            .timeout(server.timeout)
+            .wait()
+            .map_err(|e| ClientError::Setup(format!("{}: {e}", server.keys.step())))?;
+        // A session id unique to this client: process id and a process-wide counter.
+        let session_id = (u64::from(std::process::id()) << 32) | next_seq();
+        Ok(Self {
+            server,
+            step,
+            session_id,
+            info,
+            num_envs,
+            obs_dim,
+            act_dim,
+            buffers: BatchBuffers::default(),
+            reply_bytes: 0,
+        })
+    }
+
+    /// Walkers in the batch.
+    pub fn num_envs(&self) -> usize {
+        self.num_envs
+    }
+    /// Observation size per walker.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    /// Action size per walker.
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+
+    /// Resets every walker (env i gets `seed + i`, as `BatchEnv::reset`); returns the
+    /// observations `[N, O]`.
+    pub fn reset(&mut self, mode: AutoresetMode, seed: Option<u64>) -> Result<&[f32], ClientError> {
+        let key = self.server.keys.reset();
+        let mode = match mode {
+            AutoresetMode::NextStep => 0u8,
+            AutoresetMode::SameStep => 1,
+            AutoresetMode::Disabled => 2,
+        };
+        let mut msg = Message::new(Kind::ResetRequest, 0)
+            .with("session", vec![], Data::U64(vec![self.session_id]))
+            .with("autoreset", vec![], Data::U8(vec![mode]));
+        if let Some(seed) = seed {
+            msg.push("seed", vec![], Data::U64(vec![seed]));
+        }
+        let reply = self.server.request(&key, &msg)?;
+        expect_kind(&key, &reply, Kind::ResetReply)?;
+        let (n, o) = (self.num_envs, self.obs_dim);
+        let obs = reply
+            .f32_array("obs", &[n as u32, o as u32])
+            .map_err(|e| protocol(&key, e))?;
+        self.buffers = BatchBuffers {
+            obs: obs.to_vec(),
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            reason: vec![0; n],
+            terms: vec![0.0; n * RewardTerm::COUNT],
+            final_obs: vec![0.0; n * o],
+            has_final: vec![false; n],
+            was_reset: vec![false; n],
+            stride_done: vec![false; n],
+            episode_return: vec![0.0; n],
+            episode_length: vec![0; n],
+            gait: vec![f64::NAN; n * GAIT_STATS],
+        };
+        Ok(&self.buffers.obs)
+    }
+
+    /// Steps every walker with `actions` `[N, A]` and fills [`RemoteBatchEnv::buffers`].
+    pub fn step(&mut self, actions: &[f32]) -> Result<&BatchBuffers, ClientError> {
+        let key = self.server.keys.step();
+        let (n, a, o) = (
+            self.num_envs as u32,
+            self.act_dim as u32,
+            self.obs_dim as u32,
+        );
+        let seq = next_seq();
+        let msg = Message::new(Kind::StepRequest, seq)
+            .with("session", vec![], Data::U64(vec![self.session_id]))
+            .with("actions", vec![n, a], Data::F32(actions.to_vec()));
+        let bytes = encode(&key, &msg, seq)?;
+        let replies = self
+            .step
+            .get()
+            .payload(bytes)
+            .wait()
+            .map_err(|e| ClientError::Setup(format!("{key}: {e}")))?;
+        let (r, bytes) = receive_sized(&key, seq, &replies)?;
+        self.reply_bytes = bytes;
+        expect_kind(&key, &r, Kind::StepReply)?;
+        let p = |e| protocol(&key, e);
+        let b = &mut self.buffers;
+        let bools = |v: &[u8]| v.iter().map(|&x| x != 0).collect::<Vec<bool>>();
+        let flags = |name: &str| match r.u8_array(name, &[n]) {
+            Ok(Some(v)) => Ok(v),
+            Ok(None) => Err(missing(&key, name)),
+            Err(e) => Err(protocol(&key, e)),
+        };
+        b.obs
+            .copy_from_slice(r.f32_array("obs", &[n, o]).map_err(p)?);
+        b.reward
+            .copy_from_slice(r.f64_array("reward", &[n]).map_err(p)?);
+        b.terminated = bools(flags("terminated")?);
+        b.truncated = bools(flags("truncated")?);
+        b.reason.copy_from_slice(flags("reason")?);
+        b.terms.copy_from_slice(
+            r.f64_array("terms", &[n, RewardTerm::COUNT as u32])
+                .map_err(p)?,
+        );
+        b.stride_done = bools(flags("stride_done")?);
+        b.was_reset = bools(flags("was_reset")?);
+        b.episode_return
+            .copy_from_slice(r.f64_array("episode_return", &[n]).map_err(p)?);
+        b.episode_length.copy_from_slice(
+            r.u64_array("episode_length", &[n])
+                .map_err(p)?
+                .ok_or_else(|| missing(&key, "episode_length"))?,
+        );
+        b.gait
+            .copy_from_slice(r.f64_array("gait", &[n, GAIT_STATS as u32]).map_err(p)?);
+        match r.u8_array("has_final", &[n]).map_err(p)? {
+            Some(h) => {
+                b.has_final = bools(h);
+                b.final_obs
+                    .copy_from_slice(r.f32_array("final_obs", &[n, o]).map_err(p)?);
+            }
+            None => b.has_final.fill(false),
+        }
+        Ok(&self.buffers)
+    }
+
+    /// Drops the server-side session.
+    pub fn close(self) -> Result<(), ClientError> {
+        let key = self.server.keys.reset();
+        let msg = Message::new(Kind::ResetRequest, 0)
+            .with("session", vec![], Data::U64(vec![self.session_id]))
+            .with("close", vec![], Data::U8(vec![1]));
+        let reply = self.server.request(&key, &msg)?;
+        expect_kind(&key, &reply, Kind::Ack)
+    }
+}
+
+fn protocol(key: &str, e: crate::codec::FieldError) -> ClientError {
+    ClientError::Protocol {
+        key: key.to_string(),
+        message: e.to_string(),
+    }
+}
+
+fn missing(key: &str, name: &str) -> ClientError {
+    protocol(key, crate::codec::FieldError::Missing(name.to_string()))
+}

@@ -1,0 +1,278 @@
+//! Distributed CMA-ES: a generation's candidates → contiguous shares over the `eval`
+//! queryables of several servers → outcomes in candidate order (env-core's
+//! [`CandidateEvaluator`], so `run_with` writes the files of a local run).
+//!
+//! Each generation: find the servers (the named ones, or those whose liveliness token is up in
+//! the namespace), split the candidates into contiguous blocks over them in name order, send
+//! every block at once and collect the replies. A server that does not answer (killed, closed,
+//! hung past the timeout) or answers `internal` loses its share, which is split again over the
+//! servers still answering; the generation fails only when none is left. Any other error reply
+//! (a bad request, a model the server rejects) fails the generation at once: it would fail the
+//! same everywhere. The split decides only where a candidate is walked, never its outcome (a
+//! walk is deterministic and the request carries every setting), so retries and the number of
+//! servers cannot change a run.
+
+use std::time::Duration;
+
+use env_core::optimize::objective::{Outcome, Score};
+use env_core::optimize::run::{CandidateBatch, CandidateEvaluator};
+use env_core::optimize::OptimizeError;
+use env_core::params::ReflexParams;
+use zenoh::Session;
+
+use crate::client::{discover, ClientError, Pending, Server};
+use crate::codec::ErrorCode;
+use crate::eval::{self, EvalSettings};
+
+/// Which servers walk the candidates.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Servers {
+    /// Every server alive in the namespace at each generation; waits for at least `expect`
+    /// before the first one.
+    Discover {
+        /// Servers to wait for before the first generation (≥ 1).
+        expect: usize,
+    },
+    /// These servers, in this order.
+    Named(Vec<String>),
+}
+
+/// A share of a generation that had to be walked elsewhere.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Lost {
+    /// Generation, counted from the first one this evaluator walked.
+    pub generation: usize,
+    /// The server that lost it.
+    pub server: String,
+    /// Candidate indices of the share.
+    pub candidates: Vec<usize>,
+    /// Why.
+    pub why: String,
+}
+
+/// Farms each generation out to `vpp-bridge serve` processes; see the module note.
+pub struct RemoteEvaluator {
+    session: Session,
+    namespace: String,
+    servers: Servers,
+    /// How long a share may take before its server counts as lost.
+    pub timeout: Duration,
+    /// How long discovery waits for the expected servers.
+    pub discovery_timeout: Duration,
+    generation: usize,
+    /// Shares re-sent to other servers so far.
+    pub lost: Vec<Lost>,
+    /// Prints a line on stderr when a share is lost (off in tests).
+    pub verbose: bool,
+}
+
+impl std::fmt::Debug for RemoteEvaluator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RemoteEvaluator")
+            .field("namespace", &self.namespace)
+            .field("servers", &self.servers)
+            .field("timeout", &self.timeout)
+            .finish()
+    }
+}
+
+/// Contiguous blocks of `items` over `n` workers, the first `len % n` one longer (numpy's
+/// `array_split`, as the Python evaluator splits).
+pub fn split<T: Clone>(items: &[T], n: usize) -> Vec<Vec<T>> {
+    let n = n.max(1);
+    let (q, r) = (items.len() / n, items.len() % n);
+    let mut out = Vec::with_capacity(n);
+    let mut at = 0;
+    for i in 0..n {
+        let len = q + usize::from(i < r);
+        out.push(items[at..at + len].to_vec());
+        at += len;
+    }
+    out
+}
+
+impl RemoteEvaluator {
+    /// An evaluator on `session` for the servers of `namespace`; a share may take up to
+    /// `timeout`.
+    pub fn new(session: &Session, namespace: &str, servers: Servers, timeout: Duration) -> Self {
+        Self {
+            session: session.clone(),
+            namespace: namespace.to_string(),
+            servers,
+            timeout,
+            discovery_timeout: Duration::from_secs(10),
+            generation: 0,
+            lost: Vec::new(),
+            verbose: false,
+        }
+    }
+
+    /// The servers to use now, in split order.
+    pub fn servers(&self) -> Result<Vec<Server>, ClientError> {
+        let names = match &self.servers {
+            Servers::Named(names) => names.clone(),
+            Servers::Discover { expect } => {
+                let expect = if self.generation == 0 { *expect } else { 1 };
+                discover(
+                    &self.session,
+                    &self.namespace,
+                    expect,
+                    self.discovery_timeout,
+                )?
+            }
+        };
+        names
+            .iter()
+            .map(|n| Server::new(&self.session, &self.namespace, n, self.timeout))
+            .collect()
+    }
+
+    /// Walks the rows of `params` (one reflex vector per candidate) on `servers`, re-sending
+    /// lost shares; returns the results in row order.
+    fn walk(
+        &mut self,
+        settings: &EvalSettings,
+        params: &[f64],
+        mut servers: Vec<Server>,
+    ) -> Result<Vec<(Outcome, Score)>, String> {
+        let k = params.len() / ReflexParams::COUNT;
+        let mut results: Vec<Option<(Outcome, Score)>> = vec![None; k];
+        let mut todo: Vec<usize> = (0..k).collect();
+        while !todo.is_empty() {
+            if servers.is_empty() {
+                let lost: Vec<String> = self
+                    .lost
+                    .iter()
+                    .filter(|l| l.generation == self.generation)
+                    .map(|l| format!("{}: {}", l.server, l.why))
+                    .collect();
+                return Err(format!(
+                    "candidates {todo:?} of generation {}: no server left in namespace {:?} \
+                     ({})",
+                    self.generation,
+                    self.namespace,
+                    lost.join("; ")
+                ));
+            }
+            let shares = split(&todo, servers.len());
+            let sent: Vec<(usize, Vec<usize>, Result<Pending, ClientError>)> = shares
+                .into_iter()
+                .enumerate()
+                .filter(|(_, share)| !share.is_empty())
+                .map(|(s, share)| {
+                    let rows: Vec<f64> = share
+                        .iter()
+                        .flat_map(|&c| {
+                            params[c * ReflexParams::COUNT..(c + 1) * ReflexParams::COUNT]
+                                .iter()
+                                .copied()
+                        })
+                        .collect();
+                    let server = &servers[s];
+                    let pending = server.send(&server.keys.eval(), &settings.request(0, &rows));
+                    (s, share, pending)
+                })
+                .collect();
+            let mut again = Vec::new();
+            let mut dead = Vec::new();
+            for (s, share, pending) in sent {
+                let reply = pending.and_then(Pending::receive);
+                let decoded = match reply {
+                    Ok(msg) => eval::outcomes_of_reply(&msg, share.len(), &settings.objective)
+                        .map_err(|e| format!("server {}: {e}", servers[s].name)),
+                    Err(
+                        e @ (ClientError::Gone { .. }
+                        | ClientError::Remote {
+                            code: Some(ErrorCode::Internal),
+                            ..
+                        }),
+                    ) => {
+                        let lost = Lost {
+                            generation: self.generation,
+                            server: servers[s].name.clone(),
+                            candidates: share.clone(),
+                            why: e.to_string(),
+                        };
+                        if self.verbose {
+                            eprintln!(
+                                "vpp-bridge: server {} lost candidates {:?} of generation {} ({}); \
+                                 re-sending them",
+                                lost.server, lost.candidates, lost.generation, lost.why
+                            );
+                        }
+                        self.lost.push(lost);
+                        again.extend(share);
+                        dead.push(s);
+                        continue;
+                    }
+                    Err(e) => Err(e.to_string()),
+                };
+                for (c, r) in share.into_iter().zip(decoded?) {
+                    results[c] = Some(r);
+                }
+            }
+            servers = servers
+                .into_iter()
+                .enumerate()
+                .filter(|(s, _)| !dead.contains(s))
+                .map(|(_, server)| server)
+                .collect();
+            again.sort_unstable();
+            todo = again;
+        }
+        Ok(results.into_iter().flatten().collect())
+    }
+}
+
+impl CandidateEvaluator for RemoteEvaluator {
+    fn evaluate(
+        &mut self,
+        batch: &CandidateBatch<'_>,
+    ) -> Result<Vec<(Outcome, Score)>, OptimizeError> {
+        let settings = EvalSettings {
+            base: batch.base.clone(),
+            sim: batch.sim.clone(),
+            objective: batch.objective.clone(),
+        };
+        // The request sends the base once and a reflex vector per candidate: check that this
+        // is all that differs (the contract of `CandidateBatch::base`).
+        for (k, m) in batch.models.iter().enumerate() {
+            let mut same = m.clone();
+            same.reflex = batch.base.reflex.clone();
+            if same != *batch.base {
+                return Err(OptimizeError::Evaluation(format!(
+                    "candidate {k} differs from the base model outside the reflex parameters; \
+                     the eval request cannot carry it"
+                )));
+            }
+        }
+        let params: Vec<f64> = batch
+            .models
+            .iter()
+            .flat_map(|m| m.reflex.to_vec())
+            .collect();
+        let servers = self
+            .servers()
+            .map_err(|e| OptimizeError::Evaluation(e.to_string()))?;
+        let result = self.walk(&settings, &params, servers);
+        self.generation += 1;
+        result.map_err(OptimizeError::Evaluation)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::split;
+
+    #[test]
+    fn split_is_contiguous_covers_everything_and_front_loads_the_remainder() {
+        let items: Vec<usize> = (0..11).collect();
+        let blocks = split(&items, 3);
+        assert_eq!(
+            blocks,
+            vec![vec![0, 1, 2, 3], vec![4, 5, 6, 7], vec![8, 9, 10]]
+        );
+        assert_eq!(split(&items[..2], 3), vec![vec![0], vec![1], vec![]]);
+        assert_eq!(split(&items[..0], 2), vec![Vec::<usize>::new(), vec![]]);
+    }
+}
