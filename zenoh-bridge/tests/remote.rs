@@ -1,0 +1,284 @@
+//! The Rust clients against real `vpp-bridge serve` processes on loopback (explicit ports,
+//! scouting off): a CMA-ES run farmed out to two servers writes the files of a local run, a
+//! server killed mid-generation loses its share to the other, and a remote batch steps like a
+//! local `BatchEnv`.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use env_core::env::{AutoresetMode, BatchEnv, EnvSpec};
+use env_core::optimize::objective::Task;
+use env_core::optimize::run::{
+    run, run_with, CandidateBatch, CandidateEvaluator, LocalEvaluator, RunConfig,
+};
+use env_core::optimize::space::ParamSpace;
+use env_core::optimize::OptimizeError;
+use env_core::Model;
+use vpp_bridge::client::{discover, RemoteBatchEnv, Server};
+use vpp_bridge::config::SessionOptions;
+use vpp_bridge::farm::{RemoteEvaluator, Servers};
+use zenoh::{Session, Wait};
+
+/// A `vpp-bridge serve` child, killed when dropped.
+struct Serve(Child);
+
+impl Drop for Serve {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn serve(namespace: &str, name: &str, port: u16, envs: usize) -> Serve {
+    let child = Command::new(env!("CARGO_BIN_EXE_vpp-bridge"))
+        .args(["serve", "--namespace", namespace, "--name", name])
+        .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
+        .args(["--envs", &envs.to_string(), "--chunk-steps", "0"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("vpp-bridge starts");
+    Serve(child)
+}
+
+/// A client peer that listens nowhere and connects to the servers' ports.
+fn client(ports: &[u16]) -> Session {
+    let config = SessionOptions {
+        connect: ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect(),
+        client: true,
+        ..Default::default()
+    }
+    .build()
+    .expect("config");
+    zenoh::open(config).wait().expect("session opens")
+}
+
+/// A short run that depends on every eval setting: a target speed other than the protocol's
+/// 1.25 m/s default, a 4 s analysis skip instead of 5 s, a speed window. A server that ignored
+/// the target speed would score every steady walk differently. 10 s walks: the default gait is
+/// steady from then on, so the archive has entries to compare.
+fn short_run() -> RunConfig {
+    let mut c = RunConfig::new(Task::MaxR2 { target_speed: 1.3 });
+    c.lambda = Some(4);
+    c.generations = 2;
+    c.seed = 11;
+    c.objective.sim_seconds = 10.0;
+    c.objective.analysis.skip_seconds = 4.0;
+    c.objective.speed_window = Some([0.5, 2.5]);
+    c
+}
+
+fn read(dir: &Path, file: &str) -> String {
+    std::fs::read_to_string(dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
+}
+
+/// log.csv without its last column (wall-clock seconds).
+fn log_without_wall(dir: &Path) -> Vec<String> {
+    read(dir, "log.csv")
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string())
+        .collect()
+}
+
+/// checkpoint.json without `wall_seconds`.
+fn checkpoint_without_wall(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&read(dir, "checkpoint.json")).expect("checkpoint is JSON");
+    v.as_object_mut()
+        .expect("checkpoint is an object")
+        .remove("wall_seconds");
+    v
+}
+
+#[test]
+fn a_run_farmed_out_to_two_servers_writes_the_files_of_a_local_run() {
+    let started = Instant::now();
+    let (_a, _b) = (serve("farm", "s0", 17561, 1), serve("farm", "s1", 17562, 1));
+    let tmp = std::env::temp_dir().join(format!("vpp-farm-{}", std::process::id()));
+    let (local, remote) = (tmp.join("local"), tmp.join("remote"));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let config = short_run();
+    let mut quiet = |_: &env_core::optimize::run::GenerationReport| {};
+    let summary = run(&config, &local, &mut quiet).expect("local run");
+
+    let session = client(&[17561, 17562]);
+    let mut farm = RemoteEvaluator::new(
+        &session,
+        "farm",
+        Servers::Discover { expect: 2 },
+        Duration::from_secs(60),
+    );
+    assert_eq!(farm.servers().expect("both servers up").len(), 2);
+    let remote_summary = run_with(&config, &remote, &mut quiet, &mut farm).expect("remote run");
+    assert!(farm.lost.is_empty(), "{:?}", farm.lost);
+
+    assert!(
+        summary.evaluations == 8 && summary.archived > 0,
+        "{summary:?}"
+    );
+    assert_eq!(
+        remote_summary.best_cost.to_bits(),
+        summary.best_cost.to_bits()
+    );
+    assert_eq!(remote_summary.best, summary.best);
+    for file in ["best.json", "archive.jsonl"] {
+        assert_eq!(read(&remote, file), read(&local, file), "{file}");
+    }
+    assert_eq!(log_without_wall(&remote), log_without_wall(&local));
+    assert_eq!(
+        checkpoint_without_wall(&remote),
+        checkpoint_without_wall(&local)
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+    assert!(started.elapsed() < Duration::from_secs(120));
+}
+
+/// Four candidates around the default gait.
+fn candidates() -> Vec<Model> {
+    let space = ParamSpace::default();
+    let base = Model::default();
+    let u0 = space.normalise(&base.reflex);
+    (0..4)
+        .map(|k| {
+            let u: Vec<f64> = u0
+                .iter()
+                .enumerate()
+                .map(|(i, x)| (x + 0.01 * ((i + k) % 3) as f64 - 0.01).clamp(0.0, 1.0))
+                .collect();
+            space.apply(&base, &u).expect("inside the box")
+        })
+        .collect()
+}
+
+fn debug_of(
+    r: &[(
+        env_core::optimize::objective::Outcome,
+        env_core::optimize::objective::Score,
+    )],
+) -> String {
+    // Debug prints floats with round-trip digits (and NaN as NaN), so equal text = equal bits.
+    format!("{r:?}")
+}
+
+#[test]
+fn a_server_killed_mid_generation_loses_its_share_to_the_other() {
+    let config = short_run();
+    let base = Model::default();
+    let models = candidates();
+    let batch = CandidateBatch {
+        base: &base,
+        models: &models,
+        sim: &config.sim,
+        objective: &config.objective,
+    };
+    let a = serve("kill", "s0", 17563, 1);
+    let mut b = serve("kill", "s1", 17564, 1);
+    let session = client(&[17563, 17564]);
+    discover(&session, "kill", 2, Duration::from_secs(10)).expect("both servers up");
+    let mut farm = RemoteEvaluator::new(
+        &session,
+        "kill",
+        Servers::Named(vec!["s0".into(), "s1".into()]),
+        Duration::from_secs(60),
+    );
+    let remote = std::thread::scope(|scope| {
+        let walk = scope.spawn(|| farm.evaluate(&batch));
+        // Each share is two 10 s walks (seconds of work): s1 is killed while walking its own.
+        std::thread::sleep(Duration::from_millis(300));
+        let _ = b.0.kill();
+        let _ = b.0.wait();
+        walk.join().expect("no panic")
+    })
+    .expect("s0 walks the lost share too");
+    assert_eq!(farm.lost.len(), 1, "{:?}", farm.lost);
+    assert_eq!(farm.lost[0].server, "s1");
+    assert_eq!(farm.lost[0].candidates, vec![2, 3]);
+    let local = LocalEvaluator.evaluate(&batch).expect("local walks");
+    assert_eq!(debug_of(&remote), debug_of(&local));
+
+    // With s0 gone too, the next generation fails with an error naming the lost shares.
+    drop(a);
+    let err = farm.evaluate(&batch).unwrap_err();
+    match &err {
+        OptimizeError::Evaluation(m) => {
+            assert!(m.contains("no server left") && m.contains("s0"), "{m}")
+        }
+        e => panic!("{e}"),
+    }
+}
+
+#[test]
+fn an_eval_without_servers_is_an_error_not_a_hang() {
+    let session = client(&[17565]);
+    let mut farm = RemoteEvaluator::new(
+        &session,
+        "nobody",
+        Servers::Named(vec!["ghost".into()]),
+        Duration::from_secs(5),
+    );
+    let config = short_run();
+    let models = candidates();
+    let batch = CandidateBatch {
+        base: &config.base,
+        models: &models[..1],
+        sim: &config.sim,
+        objective: &config.objective,
+    };
+    let t = Instant::now();
+    let err = farm.evaluate(&batch).unwrap_err().to_string();
+    assert!(
+        err.contains("ghost") && err.contains("no server left"),
+        "{err}"
+    );
+    assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
+}
+
+#[test]
+fn a_remote_batch_steps_like_a_local_one() {
+    let envs = 4;
+    let _s = serve("env", "s0", 17566, envs);
+    let session = client(&[17566]);
+    discover(&session, "env", 1, Duration::from_secs(10)).expect("server up");
+    let server = Server::new(&session, "env", "s0", Duration::from_secs(10)).expect("names");
+    let mut remote = RemoteBatchEnv::connect(server).expect("info");
+    let mut local = BatchEnv::new(
+        EnvSpec::default().validate().expect("default spec"),
+        envs,
+        AutoresetMode::NextStep,
+        Some(1),
+    )
+    .expect("local batch");
+    assert_eq!(
+        (remote.num_envs(), remote.obs_dim()),
+        (envs, local.obs_dim())
+    );
+    let obs = remote
+        .reset(AutoresetMode::NextStep, Some(7))
+        .expect("reset")
+        .to_vec();
+    local.reset(Some(7)).expect("local reset");
+    assert_eq!(obs, local.buffers.obs);
+    let a = local.act_dim();
+    for t in 0..40 {
+        let actions: Vec<f32> = (0..envs * a)
+            .map(|i| (0.3 * ((t * 7 + i) as f32).sin()).clamp(-1.0, 1.0))
+            .collect();
+        let r = remote.step(&actions).expect("remote step").clone();
+        local.step(&actions).expect("local step");
+        let l = &local.buffers;
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(r.obs, l.obs, "obs at step {t}");
+        assert_eq!(bits(&r.reward), bits(&l.reward), "reward at step {t}");
+        assert_eq!(bits(&r.terms), bits(&l.terms));
+        assert_eq!(bits(&r.gait), bits(&l.gait));
+        assert_eq!(bits(&r.episode_return), bits(&l.episode_return));
+        assert_eq!(r.episode_length, l.episode_length);
+        assert_eq!((&r.terminated, &r.truncated), (&l.terminated, &l.truncated));
+        assert_eq!(
+            (&r.reason, &r.stride_done, &r.was_reset),
+            (&l.reason, &l.stride_done, &l.was_reset)
+        );
+    }
+    remote.close().expect("close");
+}
