@@ -316,6 +316,32 @@ def test_distributed_eval_equals_single_server_eval(servers):
     assert m1[0, both.metric_names.index("fell")] == 0.0
 
 
+def test_evaluate_generation_carries_the_objective_and_does_not_depend_on_the_split(servers):
+    srvs, sess = servers(2, envs=1)
+    both = RemoteEvaluator(namespace=srvs[0].ns, session=sess, expect=2)
+    one = RemoteEvaluator([srvs[0].name], namespace=srvs[0].ns, session=sess)
+    params = np.stack([both.defaults] * 3)
+    params[1:, 0] *= [1.02, 0.98]
+    # 10 s walks with a 4 s skip: the default gait is steady by then.
+    objective = {"task": {"task": "max_r2", "target_speed": 1.3}, "sim_seconds": 10.0,
+                 "analysis": {"skip_seconds": 4.0}}
+    r2 = both.evaluate_generation(params, objective)
+    r1 = one.evaluate_generation(params, objective)
+    np.testing.assert_array_equal(r1["cost"], r2["cost"])
+    np.testing.assert_array_equal(r1["outcome"], r2["outcome"])
+    assert r1["fall"] == r2["fall"] and r1["metrics_error"] == r2["metrics_error"]
+    col = r1["outcome_names"].index
+    assert r1["outcome"].shape == (3, 16) and r1["outcome"][0, col("has_metrics")] == 1.0
+    # The target speed reaches the server: a steady walk's cost moves with it by |v - v_tgt|.
+    slower = dict(objective, task={"task": "max_r2", "target_speed": 1.25})
+    r0 = one.evaluate_generation(params[:1], slower)
+    v = r1["outcome"][0, col("speed_mps")]
+    if r1["outcome"][0, col("steady")] == 1.0:
+        assert r1["cost"][0] - r0["cost"][0] == pytest.approx(abs(v - 1.3) - abs(v - 1.25), abs=1e-9)
+    with pytest.raises(RemoteError, match="sim_seconds|skipped start"):
+        one.evaluate_generation(params[:1], dict(objective, sim_seconds=3.0))
+
+
 def test_server_listens_on_loopback_only(servers):
     (srv,), _sess = servers(1, envs=1)
     if shutil.which("ss") is None:

@@ -114,11 +114,12 @@ fn main() {
         ("2 servers", Box::new(named(&["s0", "s1"]))),
     ];
     println!(
-        "lambda {}, {} s walks, {} generations, {} cores",
+        "lambda {}, {} s walks, {} generations, {} cores, load {}",
         args.lambda,
         args.seconds,
         args.generations,
-        std::thread::available_parallelism().map_or(0, |n| n.get())
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim()
     );
     let mut reference = None;
     let mut local_per_gen = 0.0;

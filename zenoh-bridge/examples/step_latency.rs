@@ -51,8 +51,17 @@ fn us(d: Duration) -> f64 {
     d.as_secs_f64() * 1e6
 }
 
+/// The 1-minute load average: on a shared machine, what the timings are worth.
+fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "?".into())
+}
+
 fn main() {
     let args = Args::parse();
+    let load_before = loadavg();
     let endpoint = format!("tcp/127.0.0.1:{}", args.port);
     let server_session = zenoh::open(
         SessionOptions {
@@ -197,9 +206,11 @@ fn main() {
     drop(echo);
 
     println!(
-        "batch of {n} walkers, {} timed iterations, request {} B, reply {reply_len} B",
+        "batch of {n} walkers, {} timed iterations, request {} B, reply {reply_len} B, load \
+         average before/after {load_before} / {}",
         args.steps,
-        request.len()
+        request.len(),
+        loadavg()
     );
     println!("{:<44} {:>10} {:>10}", "", "p50 (us)", "p99 (us)");
     for (name, v) in [

@@ -316,8 +316,13 @@ fn answer(shared: &Shared, query: &Query, handler: Handler) {
         .encode()
         .unwrap_or_default()
     });
-    // A reply takes the congestion control of its query (the clients ask with Block).
-    if let Err(e) = query.reply(query.key_expr().clone(), bytes).wait() {
+    // A reply takes the congestion control of its query (the clients ask with Block). Express:
+    // a reply is one message somebody waits for, so it skips Zenoh's batching.
+    if let Err(e) = query
+        .reply(query.key_expr().clone(), bytes)
+        .express(true)
+        .wait()
+    {
         eprintln!("vpp-bridge: reply to {} failed: {e}", query.key_expr());
     }
 }

@@ -376,14 +376,44 @@ class RemoteEvaluator:
         self.metric_names: list[str] = list(info["eval_metrics"])
 
     def evaluate(self, params: Any, seconds: float = 10.0, task: str = "max_r2") -> tuple[np.ndarray, np.ndarray]:
-        """(costs[K], metrics[K, M]) for ``params[K, 27]``."""
-        p = np.ascontiguousarray(np.atleast_2d(np.asarray(params, dtype=np.float64)))
-        blocks = np.array_split(np.arange(len(p)), len(self.servers))
-        pending = [(s, s.send("eval", wire.KIND["EvalRequest"], {"params": p[b], "seconds": np.float64(seconds), "task": task}))
-                   for s, b in zip(self.servers, blocks) if len(b)]
-        replies = [s.receive("eval", q) for s, q in pending]
+        """(costs[K], metrics[K, M]) for ``params[K, 27]`` on each server's env model, with the
+        objective of ``task`` (v_tgt = 1.25 m/s) and default analysis."""
+        replies = self._farm(params, {"seconds": np.float64(seconds), "task": task})
         return (np.concatenate([m.fields["cost"] for m in replies]),
                 np.concatenate([m.fields["metrics"] for m in replies]))
+
+    def evaluate_generation(self, params: Any, objective: dict[str, Any], *, model: dict[str, Any] | str | None = None,
+                            sim: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Score one CMA-ES generation as ``vpp optimize`` would: ``objective`` is env-core's
+        ``ObjectiveOptions`` as a dict (e.g. ``{"task": {"task": "max_r2", "target_speed": 1.3},
+        "sim_seconds": 8.0, "analysis": {"skip_seconds": 3.0}}``), ``model`` the base parameter
+        file (dict or JSON text; default the server's env model), ``sim`` env-core's
+        ``SimOptions`` (default the server's). Returns ``cost[K]``, ``metrics[K, M]``,
+        ``outcome[K, 16]`` (columns ``outcome_names``), ``fall`` and ``metrics_error`` (lists of
+        K entries), in candidate order whatever the split."""
+        fields: dict[str, Any] = {"objective": json.dumps(objective)}
+        if model is not None:
+            fields["model"] = model if isinstance(model, str) else json.dumps(model)
+        if sim is not None:
+            fields["sim"] = json.dumps(sim)
+        replies = self._farm(params, fields)
+        if any("outcome" not in m.fields for m in replies):
+            raise RemoteError("eval reply without the outcome table (server older than the eval settings?)", "version")
+        return {"cost": np.concatenate([m.fields["cost"] for m in replies]),
+                "metrics": np.concatenate([m.fields["metrics"] for m in replies]),
+                "outcome": np.concatenate([m.fields["outcome"] for m in replies]),
+                "outcome_names": replies[0].fields["outcome_names"].split(","),
+                "fall": [f for m in replies for f in json.loads(m.fields["fall"])],
+                "metrics_error": [e for m in replies for e in json.loads(m.fields["metrics_error"])]}
+
+    def _farm(self, params: Any, fields: dict[str, Any]) -> list[wire.Message]:
+        """Send contiguous blocks of ``params`` rows with ``fields`` to the servers at once;
+        the replies in block order."""
+        p = np.ascontiguousarray(np.atleast_2d(np.asarray(params, dtype=np.float64)))
+        blocks = np.array_split(np.arange(len(p)), len(self.servers))
+        pending = [(s, s.send("eval", wire.KIND["EvalRequest"], {"params": p[b], **fields}))
+                   for s, b in zip(self.servers, blocks) if len(b)]
+        return [s.receive("eval", q) for s, q in pending]
 
     def close(self) -> None:
         if self._own:
