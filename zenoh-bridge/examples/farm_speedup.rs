@@ -119,7 +119,9 @@ fn main() {
         args.seconds,
         args.generations,
         std::thread::available_parallelism().map_or(0, |n| n.get()),
-        std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim()
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
     );
     let mut reference = None;
     let mut local_per_gen = 0.0;
