@@ -5,6 +5,7 @@ use env_core::env::{
     obs_names, ActionMode, AutoresetMode, BatchEnv, EndReason, Env, EnvSpec, ResetNoise,
     RewardTerm, SpecError, ValidSpec, OBS_BASE,
 };
+use env_core::metrics::{analyze, AnalysisOptions};
 use env_core::{SimOptions, Walker};
 
 fn spec(f: impl FnOnce(&mut EnvSpec)) -> ValidSpec {
@@ -359,4 +360,40 @@ fn batch_rejects_bad_shapes_and_values_before_moving() {
     assert!(b.envs().iter().all(|e| e.elapsed_steps() == 0));
     assert!(BatchEnv::new(v.clone(), 0, AutoresetMode::NextStep, None).is_err());
     assert!(BatchEnv::new(v, 2, AutoresetMode::NextStep, Some(0)).is_err());
+}
+
+/// The env's per-stride margin of stability, taken at the walker's leg-contact touchdowns, agrees
+/// with the offline analysis at its GRF-threshold heel strikes (metrics-spec §4.1) on the
+/// default gait: same sign, within 1 cm.
+#[test]
+fn stride_mos_matches_the_offline_analysis() {
+    let v = spec(|s| s.reset_noise = quiet());
+    let mut env = Env::new(v.clone());
+    let mut obs = vec![0.0; v.obs_dim()];
+    env.reset(Some(0), &mut obs).unwrap();
+    for _ in 0..800 {
+        env.step(&[0.0; 14], &mut obs).unwrap();
+    }
+    let g = env.gait_stats();
+    assert!(g.stride_mos.is_finite() && g.mean_mos.is_finite(), "{g:?}");
+
+    let model = v.spec.model.clone();
+    let opts = SimOptions {
+        record_interval: Some(1e-3),
+        ..SimOptions::default()
+    };
+    let mut w = Walker::new(model.clone(), opts).unwrap();
+    w.run(8.0);
+    let analysis = AnalysisOptions {
+        skip_seconds: 4.0,
+        ..AnalysisOptions::default()
+    };
+    let m = analyze(w.trajectory(), &model, &analysis).unwrap();
+    let last: Vec<f64> = m.mos.iter().rev().take(2).map(|s| s.mos).collect();
+    let offline = last.iter().sum::<f64>() / last.len() as f64;
+    assert!(
+        (g.stride_mos - offline).abs() < 0.01,
+        "env {} vs analysis {offline}",
+        g.stride_mos
+    );
 }

@@ -24,8 +24,14 @@ pub enum AutoresetMode {
     Disabled,
 }
 
+/// Fewest integration steps per batched step (envs × steps per control interval) worth handing
+/// to rayon. A fork/join costs 7-13 µs on 2 cores with sleeping workers (stack-notes §5), about
+/// what 4-8 integration steps cost, so below this a plain loop is faster; the default config
+/// (50 steps per control interval) goes parallel from 2 envs on.
+pub const PAR_MIN_STEPS: u64 = 32;
+
 /// Number of gait statistics per env in [`BatchBuffers::gait`].
-pub const GAIT_STATS: usize = 8;
+pub const GAIT_STATS: usize = 10;
 /// Names of the columns of [`BatchBuffers::gait`].
 pub const GAIT_STAT_NAMES: [&str; GAIT_STATS] = [
     "stride_r2",
@@ -36,6 +42,8 @@ pub const GAIT_STAT_NAMES: [&str; GAIT_STATS] = [
     "mean_step_length",
     "stride_cf",
     "mean_cf",
+    "stride_mos",
+    "mean_mos",
 ];
 
 /// The outputs of the last `reset`/`step`, one row per env. Allocated once.
@@ -126,7 +134,8 @@ impl std::fmt::Debug for BatchEnv {
 
 impl BatchEnv {
     /// `n` envs. `threads`: `None` uses rayon's global pool, `Some(1)` steps sequentially
-    /// (no fork/join cost), `Some(k)` a private pool of k threads.
+    /// (no fork/join cost), `Some(k)` a private pool of k threads. Batches with less work than
+    /// [`PAR_MIN_STEPS`] always step sequentially (the results are the same either way).
     pub fn new(
         spec: ValidSpec,
         n: usize,
@@ -148,7 +157,13 @@ impl BatchEnv {
             ),
             _ => None,
         };
-        let sequential = threads == Some(1) || n == 1;
+        let substeps = (spec.spec.dt_ctrl / spec.spec.sim.step).round().max(1.0) as u64;
+        let workers = pool
+            .as_ref()
+            .map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
+        let sequential = threads == Some(1)
+            || workers < 2
+            || (n as u64).saturating_mul(substeps) < PAR_MIN_STEPS;
         let (o, a) = (spec.obs_dim(), spec.action_dim());
         let buffers = BatchBuffers {
             obs: vec![0.0; n * o],
@@ -243,7 +258,23 @@ impl BatchEnv {
     /// Step every env with its row of `actions` (`[N, A]`, row-major). All actions are checked
     /// before any env moves; on error nothing changes.
     pub fn step(&mut self, actions: &[f32]) -> Result<(), SpecError> {
+        let mut obs = std::mem::take(&mut self.buffers.obs);
+        let r = self.step_into(actions, &mut obs);
+        self.buffers.obs = obs;
+        r
+    }
+
+    /// [`BatchEnv::step`] writing the observations into `obs` (`[N, O]`) instead of
+    /// `buffers.obs`, which is left as it was: the caller owns the memory (the Python binding
+    /// passes a numpy array, saving a copy per step). The other outputs go to `buffers`.
+    pub fn step_into(&mut self, actions: &[f32], obs: &mut [f32]) -> Result<(), SpecError> {
         let (n, a, o) = (self.len(), self.act_dim, self.obs_dim);
+        if obs.len() != n * o {
+            return Err(SpecError::Protocol(format!(
+                "observation buffer has {} values, expected {n} x {o}",
+                obs.len()
+            )));
+        }
         if actions.len() != n * a {
             return Err(SpecError::ActionShape {
                 got: vec![actions.len()],
@@ -287,7 +318,7 @@ impl BatchEnv {
             self.envs
                 .iter_mut()
                 .zip(self.outs.iter_mut())
-                .zip(b.obs.chunks_mut(o))
+                .zip(obs.chunks_mut(o))
                 .zip(b.final_obs.chunks_mut(o))
                 .zip(actions.chunks(a))
                 .map(|(x, act)| work(x, act))
@@ -297,7 +328,7 @@ impl BatchEnv {
                 self.envs
                     .par_iter_mut()
                     .zip(self.outs.par_iter_mut())
-                    .zip(b.obs.par_chunks_mut(o))
+                    .zip(obs.par_chunks_mut(o))
                     .zip(b.final_obs.par_chunks_mut(o))
                     .zip(actions.par_chunks(a))
                     .map(|(x, act)| work(x, act))
@@ -339,6 +370,8 @@ impl BatchEnv {
                 g.mean_step_length,
                 g.stride_cf,
                 g.mean_cf,
+                g.stride_mos,
+                g.mean_mos,
             ]);
         }
     }

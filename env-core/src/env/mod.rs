@@ -8,7 +8,7 @@
 //! | [`spec`] | options (JSON/serde) → validated [`ValidSpec`]; action checks |
 //! | [`observation`] | walker state → float32 observation, layout version [`OBS_VERSION`] |
 //! | [`single`] | one [`Env`]: reset(seed), step(action) with the three action modes and the reward terms |
-//! | [`batch`] | [`BatchEnv`]: N envs, rayon, SoA buffers, autoreset modes |
+//! | [`batch`] | [`BatchEnv`]: N envs, rayon above [`PAR_MIN_STEPS`], SoA buffers, autoreset modes |
 //!
 //! ```
 //! use env_core::env::{AutoresetMode, BatchEnv, EnvSpec};
@@ -27,8 +27,10 @@ pub mod observation;
 pub mod single;
 pub mod spec;
 
-pub use batch::{AutoresetMode, BatchBuffers, BatchEnv, GAIT_STATS, GAIT_STAT_NAMES};
-pub use observation::{obs_dim, obs_names, OBS_BASE, OBS_DELAYED, OBS_VERSION};
+pub use batch::{
+    AutoresetMode, BatchBuffers, BatchEnv, GAIT_STATS, GAIT_STAT_NAMES, PAR_MIN_STEPS,
+};
+pub use observation::{obs_dim, obs_names, FALL_MARGIN, OBS_BASE, OBS_DELAYED, OBS_VERSION};
 pub use single::{EndReason, Env, GaitStats, RewardTerm, StepOutcome};
 pub use spec::{
     ActionMode, EnvSpec, ResetNoise, RewardWeights, SpecError, ValidSpec, HIP_REFLEX_PARAMS,

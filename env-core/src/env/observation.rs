@@ -18,6 +18,17 @@
 //! | 57 | 14 | fibre velocity dl_ce/dt / (v_max · l_opt) | 1 |
 //! | 71 | 14 | MTU force F / F_max | 1 |
 //! | 85 | 22 | optional (`delayed_observation`): per leg L then R the delayed reflex inputs F_SOL, F_GAS, TA stretch, F_VAS, knee over-extension, stance, F_HAM, F_GLU, HAM stretch, HFL stretch, load | as the reflexes see them |
+//!
+//! Bounds ([`bounds`], the Gymnasium observation space): where the physics or the fall criteria
+//! bound a value it gets that bound; contact flags, stance and activations lie in [0, 1]
+//! (activation follows (S − A)/τ with S in [0.01, 1] and h ≤ 1 ms ≪ τ, so it never overshoots),
+//! vertical ground forces and MTU forces are ≥ 0 (one-sided springs and tendons), joint angles
+//! stay in the model-spec §3.3 ranges and the hip above `min_hip_height` while those fall checks
+//! are on, with [`FALL_MARGIN`] for the fall step itself. Everything else (rates, velocities,
+//! trunk pitch, horizontal forces, fibre states, most delayed inputs) has no physical bound and
+//! is declared as the float32 range: the values are always finite (a non-finite state truncates
+//! the episode before it is observed, and `write` saturates the f64 → f32 conversion), and
+//! Gymnasium's checker warns about infinite bounds.
 
 use crate::body::{Leg, Point};
 use crate::params::GRAVITY;
@@ -30,6 +41,11 @@ pub const OBS_VERSION: u32 = 1;
 pub const OBS_BASE: usize = 85;
 /// Length of the optional delayed sensory block.
 pub const OBS_DELAYED: usize = 22;
+
+/// The fall check runs at the start of each integration step, so the observation at a fall
+/// shows a state past a limit by one integration step's motion (h ≤ 1 ms): the angle and hip
+/// height bounds are widened by this (rad and m; 0.1 rad at 100 rad/s, 0.1 m at 100 m/s).
+pub const FALL_MARGIN: f64 = 0.1;
 
 /// Observation length with or without the delayed block.
 pub const fn obs_dim(delayed: bool) -> usize {
@@ -84,6 +100,55 @@ pub fn obs_names(delayed: bool) -> Vec<String> {
         }
     }
     n
+}
+
+/// (low, high) of every observation component for this model and these fall criteria (see the
+/// module doc for where each bound comes from).
+pub fn bounds(
+    model: &crate::params::Model,
+    fall: &crate::sim::FallCriteria,
+    delayed: bool,
+) -> (Vec<f32>, Vec<f32>) {
+    let n = obs_dim(delayed);
+    let (mut lo, mut hi) = (vec![f64::MIN; n], vec![f64::MAX; n]);
+    let mut set = |i: usize, l: f64, h: f64| {
+        lo[i] = l;
+        hi[i] = h;
+    };
+    if fall.min_hip_height.is_finite() {
+        set(4, fall.min_hip_height - FALL_MARGIN, f64::MAX);
+    }
+    if fall.joint_ranges {
+        let l = &model.limits;
+        for (k, r) in [l.ankle_range, l.knee_range, l.hip_range]
+            .iter()
+            .cycle()
+            .take(6)
+            .enumerate()
+        {
+            set(5 + k, r[0] - FALL_MARGIN, r[1] + FALL_MARGIN);
+        }
+    }
+    for k in 0..4 {
+        set(18 + 2 * k, 0.0, f64::MAX);
+        set(25 + k, 0.0, 1.0);
+    }
+    for k in 0..NM {
+        set(29 + k, 0.0, 1.0);
+        set(71 + k, 0.0, f64::MAX);
+    }
+    if delayed {
+        for leg in 0..2 {
+            set(OBS_BASE + 11 * leg + 5, 0.0, 1.0);
+        }
+    }
+    let f32s = |v: Vec<f64>| v.into_iter().map(saturate).collect();
+    (f32s(lo), f32s(hi))
+}
+
+/// f64 → f32 clamped to the finite float32 range (NaN stays NaN).
+fn saturate(v: f64) -> f32 {
+    (v as f32).clamp(f32::MIN, f32::MAX)
 }
 
 /// Fill `out` (length [`obs_dim`]) from the walker and an evaluation of its current state.
@@ -141,6 +206,6 @@ pub fn write(w: &Walker, ev: &Evaluation, delayed: bool, out: &mut [f32]) {
         }
     }
     for (o, val) in out.iter_mut().zip(v.iter()) {
-        *o = *val as f32;
+        *o = saturate(*val);
     }
 }

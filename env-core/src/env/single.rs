@@ -10,7 +10,9 @@ use rand_distr::{Distribution, Normal};
 use super::observation;
 use super::spec::{ActionMode, SpecError, ValidSpec};
 use crate::body::{Leg, Point};
-use crate::metrics::{collision_angles, ip_r2, CollisionWeighting, IpMethod};
+use crate::metrics::{
+    collision_angles, ip_r2, margin_of_stability, CollisionWeighting, IpMethod, MosOptions,
+};
 use crate::params::{Model, ReflexParams};
 use crate::sim::dynamics::NM;
 use crate::sim::{FallReason, Status, Walker};
@@ -114,6 +116,14 @@ pub struct GaitStats {
     pub stride_cf: f64,
     /// Mean collision fraction over the episode's strides (NaN if none).
     pub mean_cf: f64,
+    /// Anterior-posterior margin of stability (metrics-spec §4.1, default [`MosOptions`]: heel
+    /// of the landing foot, l = 1 m) averaged over the touchdowns of the last completed stride,
+    /// the right one inside it and the left one closing it (m, NaN before the first). Taken at
+    /// the walker's leg-contact touchdowns, not the GRF-threshold heel strikes of the offline
+    /// analysis, so it can differ from `vpp evaluate` by the few integration steps between them.
+    pub stride_mos: f64,
+    /// Mean margin of stability over every touchdown of the episode (m, NaN if none).
+    pub mean_mos: f64,
 }
 
 /// What one step produced (apart from the observation, written into the caller's buffer).
@@ -171,6 +181,9 @@ pub struct Env {
     speed_sum: f64,
     step_len_sum: f64,
     step_len_n: u32,
+    /// Σ and count of the MoS of the current stride's touchdowns, and of the episode's.
+    mos_stride: (f64, u32),
+    mos_episode: (f64, u32),
     events_seen: usize,
     seen_left_touchdown: bool,
     episode_return: f64,
@@ -194,6 +207,8 @@ impl Env {
             speed_sum: 0.0,
             step_len_sum: 0.0,
             step_len_n: 0,
+            mos_stride: (0.0, 0),
+            mos_episode: (0.0, 0),
             events_seen: 0,
             seen_left_touchdown: false,
             episode_return: 0.0,
@@ -245,6 +260,8 @@ impl Env {
         self.speed_sum = 0.0;
         self.step_len_sum = 0.0;
         self.step_len_n = 0;
+        self.mos_stride = (0.0, 0);
+        self.mos_episode = (0.0, 0);
         self.events_seen = 0;
         self.seen_left_touchdown = false;
         self.episode_return = 0.0;
@@ -412,6 +429,7 @@ impl Env {
             }
         }
         let mut result = None;
+        let omega0 = MosOptions::default().omega0();
         let events = w.events();
         for e in &events[self.events_seen..] {
             if !e.touchdown {
@@ -420,6 +438,15 @@ impl Env {
             let step = (e.ankle_x[e.leg.index()] - e.ankle_x[e.leg.other().index()]).abs();
             self.step_len_sum += step;
             self.step_len_n += 1;
+            let mos = margin_of_stability(e.com_x, e.com_vx, e.heel_x[e.leg.index()], omega0);
+            if mos.is_finite() {
+                for (sum, n) in [&mut self.mos_stride, &mut self.mos_episode] {
+                    *sum += mos;
+                    *n += 1;
+                }
+                let (sum, n) = self.mos_episode;
+                self.stats.mean_mos = sum / f64::from(n);
+            }
             if e.leg == Leg::Left {
                 if self.seen_left_touchdown {
                     let s = &self.stride;
@@ -438,6 +465,8 @@ impl Env {
                         self.stats.mean_cf = self.cf_sum / f64::from(self.cf_n);
                     }
                     self.stats.strides += 1;
+                    let (sum, n) = self.mos_stride;
+                    self.stats.stride_mos = if n > 0 { sum / f64::from(n) } else { f64::NAN };
                     self.stats.stride_r2 = r2;
                     self.stats.stride_ip_height = height;
                     if r2.is_finite() {
@@ -449,6 +478,7 @@ impl Env {
                 }
                 self.seen_left_touchdown = true;
                 self.stride.clear();
+                self.mos_stride = (0.0, 0);
             }
         }
         self.events_seen = events.len();
@@ -471,6 +501,8 @@ impl Default for GaitStats {
             mean_step_length: f64::NAN,
             stride_cf: f64::NAN,
             mean_cf: f64::NAN,
+            stride_mos: f64::NAN,
+            mean_mos: f64::NAN,
         }
     }
 }

@@ -378,6 +378,12 @@ impl ValidSpec {
         crate::env::observation::obs_dim(self.spec.delayed_observation)
     }
 
+    /// (low, high) of each observation component ([`crate::env::observation::bounds`]).
+    pub fn obs_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        let s = &self.spec;
+        crate::env::observation::bounds(&s.model, &s.sim.fall, s.delayed_observation)
+    }
+
     /// Check one env's action (length, finiteness, bounds) without touching any state.
     pub fn check_action(&self, action: &[f32]) -> Result<(), SpecError> {
         let n = self.action_dim();

@@ -281,6 +281,13 @@ pub struct GaitEvent {
     pub ankle_x: [f64; 2],
     /// Hip x at the event (m).
     pub hip_x: f64,
+    /// Heel x of the left and right foot at the event (m): the base-of-support boundary of the
+    /// margin of stability at a touchdown (metrics-spec §4.1).
+    pub heel_x: [f64; 2],
+    /// CoM x and forward velocity at the event (m, m/s), for the extrapolated CoM.
+    pub com_x: f64,
+    /// See `com_x`.
+    pub com_vx: f64,
 }
 
 /// Mutable state of a walker (continuous, discrete, controller memory).
@@ -559,12 +566,16 @@ impl Walker {
         for leg in Leg::BOTH {
             let i = leg.index();
             if now[i] != self.leg_contact_prev[i] {
+                let (com, com_vel) = self.plant.skeleton.com(kin);
                 self.events.push(GaitEvent {
                     time: self.state.time,
                     leg,
                     touchdown: now[i],
                     ankle_x: [kin.pos(Point::AnkleL).x, kin.pos(Point::AnkleR).x],
                     hip_x: kin.pos(Point::Hip).x,
+                    heel_x: [kin.pos(Point::HeelL).x, kin.pos(Point::HeelR).x],
+                    com_x: com.x,
+                    com_vx: com_vel.x,
                 });
                 self.place_step_down(leg, now[i], kin);
             }
