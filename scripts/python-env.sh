@@ -25,6 +25,8 @@ pkgs=()
 need gymnasium || pkgs+=("gymnasium==1.4.*")
 need pytest || pkgs+=("pytest")
 need numpy || pkgs+=("numpy")
+# Type checks: mypy.stubtest of vppwalker._core against _core.pyi (py-gym/tests/test_stubs.py).
+need mypy || pkgs+=("mypy")
 # Figures and animations (vppwalker.plots, vppwalker.figures); imageio-ffmpeg (a wheel that
 # bundles an ffmpeg binary, ~30 MB) writes the MP4s.
 need matplotlib || pkgs+=("matplotlib")

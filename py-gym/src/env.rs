@@ -1,12 +1,23 @@
 //! `BatchEnv` for Python: the Rust-batched env behind `VppWalkerEnv` (n = 1),
 //! `VppWalkerVectorEnv` and the SB3 `VppWalkerVecEnv`. Steps with the GIL released
-//! (`py.detach`); every call returns fresh numpy arrays (no aliasing of Rust buffers).
+//! (`py.detach`).
+//!
+//! `step` writes its outputs straight into numpy arrays allocated once: a ring of `ring_size`
+//! sets (obs, reward, terminated, truncated, reward terms) used in turn, so the arrays a step
+//! returns stay valid for `ring_size − 1` further steps and no array is allocated per step.
+//! Two sets are the least SB3 needs: PPO keeps `_last_obs` (and `dones`) of step k and reads
+//! them after step k + 1. `ring_size = 0` allocates a fresh set every step instead (`copy=True`
+//! in Python, and the single env, whose callers may keep every observation). Every other
+//! method returns fresh arrays.
 
 use env_core::env::{
     obs_names, AutoresetMode, BatchEnv, EndReason, EnvSpec, RewardTerm, GAIT_STAT_NAMES,
     OBS_VERSION,
 };
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyReadonlyArray2, PyUntypedArray,
+    PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 
 use crate::errors::{catch, guard, py_err, spec_err};
@@ -17,6 +28,50 @@ pub struct PyBatchEnv {
     inner: BatchEnv,
     /// Wall time of the last `BatchEnv::step` inside Rust (s), for overhead measurements.
     last_step_seconds: f64,
+    /// The output sets `step` writes in turn (one, replaced every step, when `fresh`).
+    ring: Vec<Outputs>,
+    fresh: bool,
+    /// Index in `ring` of the set the last step wrote.
+    cursor: usize,
+    /// `ring[cursor].terms` holds the last step's terms (false after a reset).
+    terms_current: bool,
+}
+
+/// One set of step outputs, as numpy arrays Rust writes into.
+struct Outputs {
+    obs: Py<PyArray2<f32>>,
+    reward: Py<PyArray1<f64>>,
+    terminated: Py<PyArray1<bool>>,
+    truncated: Py<PyArray1<bool>>,
+    terms: Py<PyArray2<f64>>,
+}
+
+impl Outputs {
+    fn new(py: Python<'_>, n: usize, o: usize) -> Self {
+        Self {
+            obs: PyArray2::zeros(py, [n, o], false).unbind(),
+            reward: PyArray1::zeros(py, n, false).unbind(),
+            terminated: PyArray1::zeros(py, n, false).unbind(),
+            truncated: PyArray1::zeros(py, n, false).unbind(),
+            terms: PyArray2::zeros(py, [n, RewardTerm::COUNT], false).unbind(),
+        }
+    }
+
+    /// Still the contiguous arrays of the sizes we allocated? Python may have reshaped or
+    /// resized a returned array in place (`a.shape = ...`, `a.resize(..., refcheck=False)`).
+    fn intact(&self, py: Python<'_>, n: usize, o: usize) -> bool {
+        fn ok<T: numpy::Element, D: numpy::ndarray::Dimension>(
+            a: &Bound<'_, numpy::PyArray<T, D>>,
+            len: usize,
+        ) -> bool {
+            a.is_c_contiguous() && a.len() == len
+        }
+        ok(self.obs.bind(py), n * o)
+            && ok(self.reward.bind(py), n)
+            && ok(self.terminated.bind(py), n)
+            && ok(self.truncated.bind(py), n)
+            && ok(self.terms.bind(py), n * RewardTerm::COUNT)
+    }
 }
 
 fn flat2<'py, T: numpy::Element + Copy>(
@@ -27,12 +82,61 @@ fn flat2<'py, T: numpy::Element + Copy>(
     PyArray1::from_slice(py, data).reshape([data.len() / cols.max(1), cols])
 }
 
+/// (obs, reward, terminated, truncated, envs whose episode ended, envs that completed a stride).
 type StepArrays<'py> = (
     Bound<'py, PyArray2<f32>>,
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray1<bool>>,
     Bound<'py, PyArray1<bool>>,
+    usize,
+    usize,
 );
+
+/// Largest `ring_size`: more sets only cost memory, and a caller needing more history should
+/// copy (`ring_size = 0`).
+const MAX_RING: usize = 64;
+
+/// `actions` as a read-only float32 (n, a) array, or an `ActionError` naming what it is.
+fn borrow_actions<'py>(
+    actions: &Bound<'py, PyAny>,
+    n: usize,
+    a: usize,
+) -> PyResult<PyReadonlyArray2<'py, f32>> {
+    let shape = |s: &[usize]| match s {
+        [one] => format!("({one},)"),
+        _ => format!(
+            "({})",
+            s.iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    if let Ok(arr) = actions.cast::<PyArray2<f32>>() {
+        if arr.shape() == [n, a] {
+            return arr
+                .try_readonly()
+                .map_err(|e| py_err("ActionError", format!("actions cannot be read: {e}")));
+        }
+    }
+    let got = match actions.cast::<PyUntypedArray>() {
+        Ok(u) if u.dtype().is_equiv_to(&numpy::dtype::<f32>(actions.py())) => {
+            return Err(py_err(
+                "ActionError",
+                format!(
+                    "actions have shape {}, expected ({n}, {a})",
+                    shape(u.shape())
+                ),
+            ))
+        }
+        Ok(u) => format!("an array of dtype {}", u.dtype()),
+        Err(_) => format!("a {}", actions.get_type().name()?),
+    };
+    Err(py_err(
+        "ActionTypeError",
+        format!("actions must be a float32 numpy array of shape ({n}, {a}), got {got}"),
+    ))
+}
 
 /// (points, contact forces, step-down edge x, drop).
 type Pose<'py> = (
@@ -45,14 +149,17 @@ type Pose<'py> = (
 #[pymethods]
 impl PyBatchEnv {
     /// `spec_json`: the EnvSpec options as JSON; `autoreset`: "next_step", "same_step" or
-    /// "disabled"; `num_threads`: None = rayon's global pool, 1 = sequential.
+    /// "disabled"; `num_threads`: None = rayon's global pool, 1 = sequential; `ring_size`: output
+    /// sets `step` reuses in turn (0 = fresh arrays every step).
     #[new]
-    #[pyo3(signature = (spec_json, num_envs, autoreset = "next_step", num_threads = None))]
+    #[pyo3(signature = (spec_json, num_envs, autoreset = "next_step", num_threads = None, ring_size = 2))]
     fn new(
+        py: Python<'_>,
         spec_json: &str,
         num_envs: usize,
         autoreset: &str,
         num_threads: Option<usize>,
+        ring_size: usize,
     ) -> PyResult<Self> {
         guard(|| {
             let mode = match autoreset {
@@ -68,13 +175,27 @@ impl PyBatchEnv {
                     ))
                 }
             };
+            if ring_size > MAX_RING {
+                return Err(py_err(
+                    "ConfigError",
+                    format!("ring_size = {ring_size} must be in [0, {MAX_RING}]"),
+                ));
+            }
             let spec = EnvSpec::from_json(spec_json)
                 .and_then(EnvSpec::validate)
                 .map_err(spec_err)?;
             let inner = BatchEnv::new(spec, num_envs, mode, num_threads).map_err(spec_err)?;
+            let o = inner.obs_dim();
+            let ring = (0..ring_size.max(1))
+                .map(|_| Outputs::new(py, num_envs, o))
+                .collect();
             Ok(Self {
                 inner,
                 last_step_seconds: 0.0,
+                ring,
+                fresh: ring_size == 0,
+                cursor: 0,
+                terms_current: false,
             })
         })
     }
@@ -124,6 +245,23 @@ impl PyBatchEnv {
     fn obs_version(&self) -> u32 {
         OBS_VERSION
     }
+    /// Output sets `step` reuses in turn (0 = fresh arrays every step).
+    #[getter]
+    fn ring_size(&self) -> usize {
+        if self.fresh {
+            0
+        } else {
+            self.ring.len()
+        }
+    }
+    /// (low, high) bounds of each observation component (float32, see the layout docs).
+    fn obs_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+        let (lo, hi) = self.inner.spec().obs_bounds();
+        (PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi))
+    }
     /// Names of the observation components.
     fn obs_names(&self) -> Vec<String> {
         obs_names(self.inner.spec().spec.delayed_observation)
@@ -149,43 +287,100 @@ impl PyBatchEnv {
                 Ok(res) => res.map_err(spec_err)?,
                 Err(p) => return Err(py_err("InternalError", format!("Rust panic: {p}"))),
             }
+            self.terms_current = false;
             flat2(py, &self.inner.buffers.obs, self.inner.obs_dim())
         })
     }
 
     /// Step with `actions` (float32, shape (num_envs, act_dim), C-contiguous); returns
-    /// (obs, reward, terminated, truncated) as new arrays.
+    /// (obs, reward, terminated, truncated, n_ended, n_strides): the arrays of the next ring set,
+    /// overwritten by the `ring_size`-th step from now, and how many envs ended an episode or
+    /// completed a stride (so callers skip building infos when both are 0).
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        actions: PyReadonlyArray2<'py, f32>,
+        actions: &Bound<'py, PyAny>,
     ) -> PyResult<StepArrays<'py>> {
         guard(|| {
             let (n, a) = (self.inner.len(), self.inner.act_dim());
-            let shape = actions.shape();
-            if shape != [n, a] {
-                return Err(py_err(
-                    "ActionError",
-                    format!("actions have shape {shape:?}, expected [{n}, {a}]"),
-                ));
+            let actions = borrow_actions(actions, n, a)?;
+            // A strided array (a slice of a bigger one) is copied once; the Python layer passes
+            // C-contiguous float32 arrays through untouched.
+            let owned: Vec<f32>;
+            let acts = match actions.as_slice() {
+                Ok(s) => s,
+                Err(_) => {
+                    owned = actions.as_array().iter().copied().collect();
+                    &owned
+                }
+            };
+            let o = self.inner.obs_dim();
+            if self.fresh {
+                self.ring[0] = Outputs::new(py, n, o);
+            } else {
+                self.cursor = (self.cursor + 1) % self.ring.len();
+                if !self.ring[self.cursor].intact(py, n, o) {
+                    self.ring[self.cursor] = Outputs::new(py, n, o);
+                }
             }
-            let acts = actions
-                .as_slice()
-                .map_err(|_| py_err("ActionError", "actions must be a C-contiguous array"))?;
+            let out = &self.ring[self.cursor];
+            let (obs, reward, term, trunc, terms) = (
+                out.obs.bind(py),
+                out.reward.bind(py),
+                out.terminated.bind(py),
+                out.truncated.bind(py),
+                out.terms.bind(py),
+            );
+            let not_contiguous = |_| py_err("InternalError", "output array not contiguous");
+            // SAFETY: these arrays were allocated by `Outputs::new` and checked by `intact`
+            // (C-contiguous, our lengths); the slices live only for this call and no other Rust
+            // reference to them exists. Python code may still hold views of them: the ring
+            // (documented lifetime) is what keeps those views from being overwritten early.
+            let (obs_s, rew_s, term_s, trunc_s, terms_s) = unsafe {
+                (
+                    obs.as_slice_mut().map_err(not_contiguous)?,
+                    reward.as_slice_mut().map_err(not_contiguous)?,
+                    term.as_slice_mut().map_err(not_contiguous)?,
+                    trunc.as_slice_mut().map_err(not_contiguous)?,
+                    terms.as_slice_mut().map_err(not_contiguous)?,
+                )
+            };
             let inner = &mut self.inner;
-            let t0 = std::time::Instant::now();
-            let r = py.detach(|| catch(|| inner.step(acts)));
-            self.last_step_seconds = t0.elapsed().as_secs_f64();
-            match r {
-                Ok(res) => res.map_err(spec_err)?,
+            let r = py.detach(|| {
+                catch(|| {
+                    let t0 = std::time::Instant::now();
+                    let r = inner.step_into(acts, obs_s).map(|()| {
+                        let b = &inner.buffers;
+                        rew_s.copy_from_slice(&b.reward);
+                        term_s.copy_from_slice(&b.terminated);
+                        trunc_s.copy_from_slice(&b.truncated);
+                        terms_s.copy_from_slice(&b.terms);
+                        let ended = b
+                            .terminated
+                            .iter()
+                            .zip(&b.truncated)
+                            .filter(|(t, u)| **t || **u)
+                            .count();
+                        (ended, b.stride_done.iter().filter(|s| **s).count())
+                    });
+                    (r, t0.elapsed().as_secs_f64())
+                })
+            });
+            let (ended, strides) = match r {
+                Ok((res, seconds)) => {
+                    self.last_step_seconds = seconds;
+                    res.map_err(spec_err)?
+                }
                 Err(p) => return Err(py_err("InternalError", format!("Rust panic: {p}"))),
-            }
-            let b = &self.inner.buffers;
+            };
+            self.terms_current = true;
             Ok((
-                flat2(py, &b.obs, self.inner.obs_dim())?,
-                PyArray1::from_slice(py, &b.reward),
-                PyArray1::from_slice(py, &b.terminated),
-                PyArray1::from_slice(py, &b.truncated),
+                obs.clone(),
+                reward.clone(),
+                term.clone(),
+                trunc.clone(),
+                ended,
+                strides,
             ))
         })
     }
@@ -194,8 +389,12 @@ impl PyBatchEnv {
     fn reason<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u8>> {
         PyArray1::from_slice(py, &self.inner.buffers.reason)
     }
-    /// Unweighted reward terms of the last step, shape (num_envs, n_terms).
+    /// Unweighted reward terms of the last step, shape (num_envs, n_terms): after a step the
+    /// terms array of its ring set (same lifetime as its obs), after a reset fresh zeros.
     fn terms<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        if self.terms_current {
+            return Ok(self.ring[self.cursor].terms.bind(py).clone());
+        }
         flat2(py, &self.inner.buffers.terms, RewardTerm::COUNT)
     }
     /// Same-step mode: final observations of the episodes that ended in the last step.

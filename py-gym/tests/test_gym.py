@@ -1,5 +1,7 @@
 """Gymnasium contract: registration, check_env per action mode, seeding, rendering."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -17,9 +19,51 @@ def test_registered_ids_make_the_env():
     assert vppwalker.build_profile == "release"
 
 
-def test_gymnasium_check_env_passes_for_every_action_mode(action_mode):
+def test_gymnasium_check_env_passes_without_warnings_for_every_action_mode(action_mode):
     env = gym.make("VppWalker-v0", action_mode=action_mode, render_mode="rgb_array")
-    check_env(env.unwrapped)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_observation_bounds_are_finite_and_physical():
+    env = VppWalkerEnv(delayed_observation=True)
+    space = env.observation_space
+    assert np.isfinite(space.low).all() and np.isfinite(space.high).all()
+    names = env.obs_names
+    bounded = {n: (space.low[i], space.high[i]) for i, n in enumerate(names)}
+    assert bounded["heel_l_contact"] == (0, 1) and bounded["R_HFL_activation"] == (0, 1)
+    assert bounded["delayed_l_stance"] == (0, 1)
+    assert bounded["ball_r_fy"][0] == 0 and bounded["L_SOL_force"][0] == 0
+    lo, hi = bounded["knee_l_angle"]
+    assert np.deg2rad(40) - 0.11 < lo < np.deg2rad(40) and np.deg2rad(185) < hi < np.deg2rad(185) + 0.11
+    assert 0.45 < bounded["hip_height"][0] < 0.6
+    assert bounded["com_vx"] == (np.finfo(np.float32).min, np.finfo(np.float32).max)
+    # Without the joint-range fall check the angles have no bound.
+    free = VppWalkerEnv(sim={"fall": {"joint_ranges": False}}).observation_space
+    assert free.high[names.index("knee_l_angle")] == np.finfo(np.float32).max
+
+
+@pytest.mark.parametrize("mode, scale, must_fall", [("residual", 1.0, True), ("stimulation", 0.0, True),
+                                                     ("reflex", 1.0, False)])  # random reflex gains still walk
+def test_observations_stay_inside_the_bounds_through_falls(mode, scale, must_fall):
+    env = VppWalkerEnv(action_mode=mode, delayed_observation=True, max_episode_seconds=1.5)
+    rng = np.random.default_rng(0)
+    space = env.observation_space
+    obs, _ = env.reset(seed=1)
+    falls = 0
+    for _ in range(400):
+        assert space.contains(obs), [n for n, v, lo, hi in zip(env.obs_names, obs, space.low, space.high)
+                                     if not lo <= v <= hi]
+        a = (env.action_space.sample() * scale).astype(np.float32)
+        obs, _, term, trunc, _ = env.step(np.clip(a + rng.normal(0, 0.3, a.shape).astype(np.float32) * scale,
+                                                  env.action_space.low, env.action_space.high))
+        if term or trunc:
+            assert space.contains(obs)
+            falls += bool(term)
+            obs, _ = env.reset()
+    assert falls >= must_fall
 
 
 def test_observation_layout_is_documented_and_finite():
@@ -89,6 +133,7 @@ def test_make_vec_uses_the_native_vector_env():
     assert obs.shape == (3, 85) and obs.dtype == np.float32
     obs, rew, term, trunc, info = envs.step(envs.action_space.sample())
     assert rew.shape == (3,) and term.dtype == np.bool_ and trunc.dtype == np.bool_
-    assert set(info["reward_terms"]) >= {"velocity", "alive", "effort"}
+    assert info == {}  # no episode ended, reward terms only on request
+    assert set(envs.reward_terms()) >= {"velocity", "alive", "effort"}
     envs2 = gym.make_vec("vppwalker:VppWalker-v0", num_envs=2)
     assert isinstance(envs2, VppWalkerVectorEnv)

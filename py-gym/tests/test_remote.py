@@ -111,7 +111,7 @@ def _actions(rng: np.random.Generator, n: int, a: int) -> np.ndarray:
 def test_reset_and_step_equal_the_local_env_for_the_same_seed(servers):
     (srv,), sess = servers(1, envs=3)
     remote = RemoteVectorEnv([srv.name], namespace=srv.ns, session=sess)
-    local = VppWalkerVectorEnv(num_envs=3, num_threads=1, **SPEC)
+    local = VppWalkerVectorEnv(num_envs=3, num_threads=1, info_terms=True, **SPEC)  # the remote default
     assert remote.single_observation_space == local.single_observation_space
     assert remote.single_action_space == local.single_action_space
     ro, _ = remote.reset(seed=11)
@@ -247,7 +247,7 @@ def test_concurrent_clients_get_their_own_batches_and_a_killed_client_harms_none
         for t in threads:
             t.join(timeout=60)
         assert not errors, errors
-        local = VppWalkerVectorEnv(num_envs=2, num_threads=1, **SPEC)
+        local = VppWalkerVectorEnv(num_envs=2, num_threads=1, copy=True, **SPEC)  # keeps every obs
         ref = [local.reset(seed=21)[0]] + [local.step(np.zeros((2, 14), np.float32))[0] for _ in range(15)]
         for k in range(4):
             for x, y in zip(results[k], ref):

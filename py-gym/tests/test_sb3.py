@@ -1,5 +1,7 @@
 """SB3 contract: check_env per action mode, the native VecEnv's semantics, a short PPO run."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -13,7 +15,15 @@ from vppwalker.sb3 import GaitMetricsCallback, VppWalkerVecEnv, make_vec_env  # 
 
 
 def test_sb3_check_env_passes_for_every_action_mode(action_mode):
-    check_env(vppwalker.VppWalkerEnv(action_mode=action_mode), warn=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(vppwalker.VppWalkerEnv(action_mode=action_mode), warn=True)
+    messages = [str(w.message) for w in caught]
+    if action_mode == "stimulation":
+        # design.md: stimulations live in [0, 1]; SB3 recommends [-1, 1] for every Box.
+        assert len(messages) == 1 and "symmetric and normalized Box action space" in messages[0]
+    else:
+        assert messages == []
 
 
 def test_vec_env_same_step_reset_with_terminal_observation():
@@ -54,4 +64,8 @@ def test_short_ppo_run_logs_gait_metrics(tmp_path):
     logged = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
     assert "gait/episodes" in logged
     assert any(k.startswith("gait/stride_r2") for k in logged), logged
+    assert "gait/stride_mos" in logged and "gait/mos" in logged, logged
+    mos = [row["stride_mos"] for row in cb.history if "stride_mos" in row]
+    # Metres, leg-length scale (the default gait has about -0.16 m, as the offline analysis).
+    assert mos and all(np.isfinite(mos)) and all(-2.0 < m < 2.0 for m in mos), mos
     assert "rollout/ep_rew_mean" in logged

@@ -36,13 +36,15 @@ def spec_json(kwargs: Mapping[str, Any], max_episode_steps: int | None = None) -
         raise ConfigError(f"env options are not plain numbers/strings/lists/dicts: {e}") from None
 
 
-_F32 = np.dtype(np.float32)
+#: float32's dtype object: builtin dtypes are singletons, so ``a.dtype is F32`` is the cheapest
+#: exact check (a byte-swapped float32 fails it and takes the converting path).
+F32 = np.dtype(np.float32)
 
 
 def as_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
     """``actions`` as a C-contiguous float32 array with exactly ``shape`` (no copy when it
     already is one: the core copies it before stepping)."""
-    if (type(actions) is np.ndarray and actions.dtype is _F32 and actions.shape == shape
+    if (type(actions) is np.ndarray and actions.dtype is F32 and actions.shape == shape
             and actions.flags.c_contiguous):
         return actions
     arr = np.asarray(actions)

@@ -21,8 +21,11 @@ _GRAVITY = 9.81
 
 
 def spaces_of(core: Any) -> tuple[spaces.Box, spaces.Box]:
-    """Single-env observation and action spaces of a core BatchEnv."""
-    obs = spaces.Box(-np.inf, np.inf, shape=(core.obs_dim,), dtype=np.float32)
+    """Single-env observation and action spaces of a core BatchEnv. The observation bounds come
+    from the physics and the fall criteria (``_core.BatchEnv.obs_bounds``; the layout docs say
+    which component gets which); unbounded components span the finite float32 range."""
+    low, high = core.obs_bounds()
+    obs = spaces.Box(low, high, shape=(core.obs_dim,), dtype=np.float32)
     low, high = core.action_bounds
     act = spaces.Box(np.float32(low), np.float32(high), shape=(core.act_dim,), dtype=np.float32)
     return obs, act
@@ -65,7 +68,9 @@ class VppWalkerEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def __init__(self, render_mode: str | None = None, max_episode_steps: int | None = None, **kwargs: Any) -> None:
         check_render_mode(render_mode)
-        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), 1, "disabled", 1)
+        # ring_size 0: fresh arrays every step, since a single env's caller may keep every
+        # observation (Gymnasium's check_returned_data_not_reused); at n = 1 that is cheap.
+        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), 1, "disabled", 1, 0)
         self.observation_space, self.action_space = spaces_of(self._core)
         self.render_mode = render_mode
         self.obs_names: list[str] = list(self._core.obs_names())
@@ -86,12 +91,11 @@ class VppWalkerEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = as_actions(action, (self._core.act_dim,))
-        obs, rew, term, trunc = self._core.step(a[None, :])
+        obs, rew, term, trunc, ended, strides = self._core.step(a[None, :])
         info: dict[str, Any] = {"reward_terms": dict(zip(_TERMS, self._core.terms()[0].tolist()))}
-        if self._core.stride_done()[0]:
-            g = dict(zip(_GAIT, self._core.gait()[0].tolist()))
-            info["stride"] = {"r2": g["stride_r2"], "ip_height": g["stride_ip_height"], "cf": g["stride_cf"]}
-        if term[0] or trunc[0]:
+        if strides:
+            info["stride"] = stride_info(self._core.gait()[0])
+        if ended:
             info["reason"] = _REASONS[int(self._core.reason()[0])]
             info["gait"] = _finite(dict(zip(_GAIT, self._core.gait()[0].tolist())))
         return obs[0], float(rew[0]), bool(term[0]), bool(trunc[0]), info
@@ -100,6 +104,15 @@ class VppWalkerEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode != "rgb_array":
             return None
         return render_env(self._core, 0, self._body_weight)
+
+
+def stride_info(gait_row: np.ndarray) -> dict[str, float]:
+    """The per-stride numbers of one env's gait-stat row: ``r2``, ``ip_height``, ``cf`` and
+    ``mos`` (margin of stability, m) of the stride that just completed; NaN for a statistic the
+    row lacks (a remote server built before it existed)."""
+    g = dict(zip(_GAIT, gait_row.tolist()))
+    keys = {"r2": "stride_r2", "ip_height": "stride_ip_height", "cf": "stride_cf", "mos": "stride_mos"}
+    return {k: g.get(name, float("nan")) for k, name in keys.items()}
 
 
 def _finite(d: dict[str, float]) -> dict[str, float]:

@@ -30,7 +30,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import wire
+from . import _core, wire
+from .envs import spaces_of
 from .errors import VppWalkerError
 
 __all__ = [
@@ -190,7 +191,10 @@ class RemoteVectorEnv(VectorEnv):
         self.num_envs = sum(s.num_envs for s in self.servers)
         self._offsets = np.cumsum([0] + [s.num_envs for s in self.servers])
         self.obs_dim, self.act_dim = int(first["obs_dim"]), int(first["act_dim"])
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(self.obs_dim,), dtype=np.float32)
+        # The bounds follow from the servers' spec (model limits, fall criteria): the same space
+        # as the local env of that spec.
+        spec = first["spec"] if isinstance(first["spec"], str) else json.dumps(first["spec"])
+        self.single_observation_space = spaces_of(_core.BatchEnv(spec, 1, "disabled", 1, 0))[0]
         self.single_action_space = spaces.Box(np.float32(first["action_low"]), np.float32(first["action_high"]),
                                               shape=(self.act_dim,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -408,7 +412,7 @@ class Chunk:
 @dataclass
 class EpisodeSummary:
     """An episode that ended: ``env``, ``episode`` index, ``episode_return``,
-    ``episode_length``, ``terminated``, ``reason`` and ``gait`` (8 statistics)."""
+    ``episode_length``, ``terminated``, ``reason`` and ``gait`` (the server's ``gait_stats``)."""
 
     server: str
     seq: int

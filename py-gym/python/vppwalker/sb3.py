@@ -17,7 +17,8 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from . import _core
 from ._spec import as_actions, spec_json
-from .envs import _body_weight, check_render_mode, render_env, spaces_of
+from .envs import _body_weight, check_render_mode, render_env, spaces_of, stride_info
+from .errors import ConfigError
 
 __all__ = ["VppWalkerVecEnv", "make_vec_env", "same_step_infos", "GaitMetricsCallback"]
 
@@ -26,13 +27,24 @@ _GAIT = _core.gait_stat_names()
 
 
 class VppWalkerVecEnv(VecEnv):
-    """N walkers batched in Rust behind SB3's ``VecEnv`` interface."""
+    """N walkers batched in Rust behind SB3's ``VecEnv`` interface.
+
+    Like ``VppWalkerVectorEnv``, ``step`` returns observations (and dones) as views of a ring of
+    ``ring_size`` buffer sets Rust writes in place: valid until ``ring_size`` more steps.
+    SB3's on-policy loop reads step k's ``_last_obs`` and ``dones`` after step k + 1, so
+    ``ring_size`` must be at least 2 (0 = fresh arrays every step). Rewards are a fresh float32
+    array (PPO adds the bootstrap value into it in place), ``reset`` returns a fresh array and
+    ``infos[i]["terminal_observation"]`` is a copy."""
 
     def __init__(self, n_envs: int = 1, num_threads: int | None = None, render_mode: str | None = None,
-                 max_episode_steps: int | None = None, **kwargs: Any) -> None:
+                 max_episode_steps: int | None = None, ring_size: int = 2, **kwargs: Any) -> None:
         check_render_mode(render_mode)
+        if not isinstance(ring_size, (int, np.integer)) or isinstance(ring_size, bool) or ring_size == 1 or ring_size < 0:
+            raise ConfigError(f"ring_size = {ring_size!r}: SB3 keeps the previous step's observation, "
+                              "so it must be 0 (fresh arrays) or >= 2")
         # SB3's VecEnv.__init__ calls get_attr("render_mode"): set the handle first.
-        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), int(n_envs), "same_step", num_threads)
+        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), int(n_envs), "same_step", num_threads,
+                                    int(ring_size))
         self.render_mode = render_mode
         obs_space, act_space = spaces_of(self._core)
         super().__init__(int(n_envs), obs_space, act_space)
@@ -59,11 +71,10 @@ class VppWalkerVecEnv(VecEnv):
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         core = self._core
-        obs, rew, term, trunc = core.step(as_actions(self._actions, self._act_shape))
+        obs, rew, term, trunc, ended, strides = core.step(as_actions(self._actions, self._act_shape))
         dones = term | trunc
-        stride = core.stride_done()
-        if dones.any() or stride.any():
-            infos = same_step_infos(term, trunc, stride, core.gait(), core.final_obs(), core.reason(),
+        if ended or strides:
+            infos = same_step_infos(term, trunc, core.stride_done(), core.gait(), core.final_obs(), core.reason(),
                                     core.episode_return(), core.episode_length(), self._t0)
         else:
             infos = [{} for _ in range(self.num_envs)]
@@ -105,7 +116,7 @@ def same_step_infos(term: np.ndarray, trunc: np.ndarray, stride: np.ndarray, gai
     ended."""
     infos: list[dict[str, Any]] = [{} for _ in range(len(term))]
     for i in np.flatnonzero(stride):
-        infos[i]["stride"] = {"r2": gait[i, 0], "ip_height": gait[i, 1], "cf": gait[i, 6]}
+        infos[i]["stride"] = stride_info(gait[i])
     for i in np.flatnonzero(term | trunc):
         infos[i]["terminal_observation"] = final_obs[i].copy()
         infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
@@ -123,10 +134,11 @@ def make_vec_env(n_envs: int = 1, **kwargs: Any) -> VppWalkerVecEnv:
 
 class GaitMetricsCallback(BaseCallback):
     """Logs gait metrics through SB3's logger (TensorBoard-ready) at every rollout end:
-    ``gait/stride_r2`` and ``gait/stride_cf`` (mean over strides completed in the rollout),
-    ``gait/ip_height``, ``gait/speed`` and ``gait/step_length`` (means over episodes that
-    ended), ``gait/episodes`` and ``gait/fall_<reason>`` (fraction of ended episodes).
-    MoS is not computed by the env yet."""
+    ``gait/stride_r2``, ``gait/stride_cf``, ``gait/ip_height`` and ``gait/stride_mos`` (means
+    over the strides completed in the rollout; MoS = anterior-posterior margin of stability at
+    touchdown, m), ``gait/speed``, ``gait/step_length`` and ``gait/mos`` (means over the
+    episodes that ended), ``gait/episodes`` and ``gait/fall_<reason>`` (fraction of ended
+    episodes). A metric with no sample in the rollout is not logged."""
 
     def __init__(self, verbose: int = 0) -> None:
         super().__init__(verbose)
@@ -137,8 +149,10 @@ class GaitMetricsCallback(BaseCallback):
         self._r2: list[float] = []
         self._cf: list[float] = []
         self._ip: list[float] = []
+        self._mos: list[float] = []
         self._speed: list[float] = []
         self._step: list[float] = []
+        self._ep_mos: list[float] = []
         self._reasons: Counter[str] = Counter()
 
     def _on_step(self) -> bool:
@@ -146,13 +160,14 @@ class GaitMetricsCallback(BaseCallback):
         for info in infos:
             s = info.get("stride")
             if s is not None:
-                for buf, key in ((self._r2, "r2"), (self._cf, "cf"), (self._ip, "ip_height")):
+                for buf, key in ((self._r2, "r2"), (self._cf, "cf"), (self._ip, "ip_height"), (self._mos, "mos")):
                     if np.isfinite(s[key]):
                         buf.append(float(s[key]))
             g = info.get("gait")
             if g is not None:
                 self._reasons[info.get("reason", "unknown")] += 1
-                for buf, key in ((self._speed, "mean_speed"), (self._step, "mean_step_length")):
+                for buf, key in ((self._speed, "mean_speed"), (self._step, "mean_step_length"),
+                                 (self._ep_mos, "mean_mos")):
                     if np.isfinite(g[key]):
                         buf.append(float(g[key]))
         return True
@@ -160,7 +175,8 @@ class GaitMetricsCallback(BaseCallback):
     def _on_rollout_end(self) -> None:
         row: dict[str, float] = {}
         for name, buf in (("stride_r2", self._r2), ("stride_cf", self._cf), ("ip_height", self._ip),
-                          ("speed", self._speed), ("step_length", self._step)):
+                          ("stride_mos", self._mos), ("speed", self._speed), ("step_length", self._step),
+                          ("mos", self._ep_mos)):
             if buf:
                 row[name] = float(np.mean(buf))
         n = sum(self._reasons.values())

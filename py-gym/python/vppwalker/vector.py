@@ -14,7 +14,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _core
-from ._spec import as_actions, spec_json
+from ._spec import F32, as_actions, spec_json
 from .envs import _body_weight, check_render_mode, render_env, spaces_of
 from .errors import ConfigError
 
@@ -42,12 +42,23 @@ def _mode(m: Any) -> AutoresetMode:
 class VppWalkerVectorEnv(VectorEnv):
     """N walkers batched in Rust. Keywords as for ``VppWalkerEnv``, plus ``num_envs``,
     ``autoreset_mode`` (``AutoresetMode`` or name; default NEXT_STEP), ``num_threads`` (None =
-    all cores, 1 = sequential) and ``info_terms`` (put the reward terms into ``info`` every
-    step; default True).
+    all cores, 1 = sequential; small batches always step sequentially), ``info_terms`` (put
+    the reward terms into ``info`` every step; default False, see ``reward_terms()``),
+    ``copy`` and ``ring_size``.
 
-    ``info`` is a dict of arrays with ``_key`` masks: ``reward_terms`` (every step),
-    ``reason`` (where an episode ended), ``episode`` ({"r", "l"}) and ``gait`` at episode
-    ends, and in SAME_STEP mode ``final_obs`` / ``final_info``.
+    **Returned arrays are views.** ``step`` returns obs, rewards, terminated and truncated as
+    numpy arrays that Rust writes in place, from a ring of ``ring_size`` (default 2) sets used
+    in turn: the arrays of a step stay valid until ``ring_size`` more calls of ``step``, then
+    they are overwritten (the same array objects come back). Keeping the previous step's
+    observation, as PPO does, is safe with the default; to keep observations longer, copy
+    them or pass ``copy=True`` (fresh arrays every step, like ``SyncVectorEnv(copy=True)``).
+    ``reset`` always returns a fresh array. Writing into a returned array is allowed and is
+    discarded when its set is reused.
+
+    ``info`` is a dict of arrays with ``_key`` masks, empty on steps where no episode ends:
+    ``reason``, ``episode`` ({"r", "l"}) and ``gait`` (``vppwalker._core.gait_stat_names()``,
+    including the margin of stability) where an episode ended, in SAME_STEP mode as
+    ``final_info`` next to ``final_obs``; with ``info_terms=True`` also ``reward_terms``.
 
     >>> import gymnasium as gym, vppwalker
     >>> envs = gym.make_vec("VppWalker-v0", num_envs=2, vectorization_mode="vector_entry_point")
@@ -63,14 +74,19 @@ class VppWalkerVectorEnv(VectorEnv):
         autoreset_mode: Any = AutoresetMode.NEXT_STEP,
         num_threads: int | None = None,
         render_mode: str | None = None,
-        info_terms: bool = True,
+        info_terms: bool = False,
+        copy: bool = False,
+        ring_size: int = 2,
         **kwargs: Any,
     ) -> None:
         check_render_mode(render_mode)
         mode = _mode(autoreset_mode)
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool):
             raise ConfigError(f"num_envs = {num_envs!r} must be an int")
-        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), int(num_envs), _MODES[mode], num_threads)
+        if not isinstance(ring_size, (int, np.integer)) or isinstance(ring_size, bool) or ring_size < 1:
+            raise ConfigError(f"ring_size = {ring_size!r} must be an int >= 1 (copy=True for fresh arrays)")
+        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), int(num_envs), _MODES[mode], num_threads,
+                                    0 if copy else int(ring_size))
         self.num_envs = int(num_envs)
         self.single_observation_space, self.single_action_space = spaces_of(self._core)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -102,26 +118,41 @@ class VppWalkerVectorEnv(VectorEnv):
         return self._core.reset(seed=None if seed is None else int(seed)), {}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every env; the arrays returned are views valid for ``ring_size`` more steps
+        (class doc). The hot path builds nothing when no episode ends and ``info_terms`` is
+        off: shape, contiguity and finiteness of a float32 array are checked in Rust."""
+        if type(actions) is not np.ndarray or actions.dtype is not F32:
+            actions = as_actions(actions, self._act_shape)
+        obs, rew, term, trunc, ended, _ = self._core.step(actions)
+        if not ended and not self._info_terms:
+            return obs, rew, term, trunc, {}
+        return obs, rew, term, trunc, self._step_info(term, trunc, ended)
+
+    def reward_terms(self) -> dict[str, np.ndarray]:
+        """The unweighted reward terms of the last step, one (num_envs,) view per term (same
+        lifetime as that step's observations)."""
+        terms = self._core.terms()
+        return {k: terms[:, j] for j, k in enumerate(_TERMS)}
+
+    def _step_info(self, term: np.ndarray, trunc: np.ndarray, ended: int) -> dict[str, Any]:
         core = self._core
-        obs, rew, term, trunc = core.step(as_actions(actions, self._act_shape))
         info: dict[str, Any] = {}
         if self._info_terms:
-            terms = core.terms()
-            info["reward_terms"] = {k: terms[:, j] for j, k in enumerate(_TERMS)}
+            info["reward_terms"] = self.reward_terms()
             info["_reward_terms"] = np.ones(self.num_envs, dtype=bool)
-        if term.any() or trunc.any():
+        if ended:
             done = term | trunc
-            ended = self._ended_info(done)
+            ended_info = self._ended_info(done)
             if self._mode == AutoresetMode.SAME_STEP:
                 final = core.final_obs()
                 fo = np.empty(self.num_envs, dtype=object)
                 for i in range(self.num_envs):
                     fo[i] = final[i] if done[i] else None
                 info["final_obs"], info["_final_obs"] = fo, done.copy()
-                info["final_info"], info["_final_info"] = ended, done.copy()
+                info["final_info"], info["_final_info"] = ended_info, done.copy()
             else:
-                info.update(ended)
-        return obs, rew, term, trunc, info
+                info.update(ended_info)
+        return info
 
     def _ended_info(self, done: np.ndarray) -> dict[str, Any]:
         core = self._core
