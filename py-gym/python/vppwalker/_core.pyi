@@ -1,18 +1,26 @@
 """Type stubs of the compiled core ``vppwalker._core`` (hand-written; see src/*.rs)."""
 
-from typing import Optional, Sequence
+from typing import Optional, Sequence, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Self
+
+__all__ = [
+    "__version__", "build_profile", "obs_version", "BatchEnv", "end_reason_names", "reward_term_names",
+    "gait_stat_names", "default_spec_json", "default_params_json", "check_params_json", "reflex_params",
+    "simulate", "ip_r2", "collision_fraction", "_panic_for_tests",
+]
 
 __version__: str
 build_profile: str
 obs_version: int
 
+@final
 class BatchEnv:
     """N walker environments stepped together in Rust (GIL released while stepping)."""
 
-    def __init__(self, spec_json: str, num_envs: int, autoreset: str = "next_step", num_threads: Optional[int] = None, ring_size: int = 2) -> None: ...
+    def __new__(cls, spec_json: str, num_envs: int, autoreset: str = "next_step", num_threads: Optional[int] = None, ring_size: int = 2) -> Self: ...
     @property
     def num_envs(self) -> int: ...
     @property
