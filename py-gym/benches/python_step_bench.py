@@ -3,7 +3,7 @@ per-step Python overhead of the native path. One run, same machine, same env con
 
 Typical usage (release build in the venv; the machine should be otherwise idle):
 
-    .venv/bin/python py-gym/benches/python_step_bench.py            # 1, 8, 64 envs
+    .venv/bin/python py-gym/benches/python_step_bench.py            # 1, 16, 64 envs
     .venv/bin/python py-gym/benches/python_step_bench.py --sizes 1 8 --seconds 1
 """
 
@@ -23,9 +23,12 @@ from vppwalker import VppWalkerEnv, _core
 
 def bench_sizes(sizes: list[int], seconds: float) -> None:
     """Native and SyncVectorEnv steps alternate in one loop, so load drift from other processes
-    hits both alike; steps/s = envs / mean seconds per batched step."""
+    hits both alike; steps/s = envs / mean seconds per batched step. "overhead" is the median of
+    (Python wall time of ``native.step`` - the Rust step's own timer): everything outside the
+    physics, with default settings."""
     kw = dict(max_episode_seconds=1e6)  # falls still reset (same in both)
-    print(f"{'envs':>5} {'native steps/s':>15} {'sync steps/s':>13} {'speed-up':>9} {'native ms/batch':>16} {'batches':>8}")
+    print(f"{'envs':>5} {'native steps/s':>15} {'sync steps/s':>13} {'speed-up':>9} {'native ms/batch':>16} "
+          f"{'overhead us':>12} {'batches':>8}")
     for n in sizes:
         rng = np.random.default_rng(0)
         acts = (rng.uniform(-0.1, 0.1, size=(n, 14))).astype(np.float32)
@@ -38,6 +41,7 @@ def bench_sizes(sizes: list[int], seconds: float) -> None:
             sync.step(acts)
         t_nat = t_sync = 0.0
         k = 0
+        over: list[float] = []
         clock = time.perf_counter
         while t_nat + t_sync < seconds or k < 3:
             t0 = clock()
@@ -47,19 +51,20 @@ def bench_sizes(sizes: list[int], seconds: float) -> None:
             t2 = clock()
             t_nat += t1 - t0
             t_sync += t2 - t1
+            over.append(t1 - t0 - native._core.last_step_seconds)
             k += 1
         r_nat, r_sync = k * n / t_nat, k * n / t_sync
-        print(f"{n:5d} {r_nat:15.1f} {r_sync:13.1f} {r_nat / r_sync:9.2f} {t_nat / k * 1e3:16.2f} {k:8d}")
+        print(f"{n:5d} {r_nat:15.1f} {r_sync:13.1f} {r_nat / r_sync:9.2f} {t_nat / k * 1e3:16.2f} "
+              f"{np.median(over) * 1e6:12.2f} {k:8d}")
 
 
-def bench_overhead(reps: int) -> None:
+def bench_overhead(sizes: list[int], reps: int) -> None:
     """Per batched step with almost no physics (dt_ctrl = one integration step). The
     calls are interleaved and the median taken, so load from other processes cancels out."""
     step = json.loads(_core.default_spec_json())["sim"]["step"]
     kw = dict(dt_ctrl=step, max_episode_seconds=1e6)
-    n = 16
-    print(f"\nper-step cost, {n} envs, dt_ctrl = 1 integration step ({step * 1e6:.0f} us), median of {reps} interleaved calls:")
-    for threads in (1, None):
+    print(f"\nper-step cost, dt_ctrl = 1 integration step ({step * 1e6:.0f} us), median of {reps} interleaved calls:")
+    for n, threads in ((n, t) for n in sizes for t in (1, None)):
         core = _core.BatchEnv(vppwalker._spec.spec_json(kw), n, "next_step", threads)
         core.reset(seed=0)
         a = np.zeros((n, 14), np.float32)
@@ -67,11 +72,14 @@ def bench_overhead(reps: int) -> None:
         vec.reset(seed=0)
         vec_terms = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, info_terms=True, **kw)
         vec_terms.reset(seed=0)
+        vec_copy = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, copy=True, **kw)
+        vec_copy.reset(seed=0)
         # (callable, the core whose last_step_seconds it sets)
         calls = {
             "_core.BatchEnv.step": (lambda: core.step(a), core),
             "VppWalkerVectorEnv.step, info_terms=False": (lambda: vec.step(a), vec._core),
             "VppWalkerVectorEnv.step, info_terms=True": (lambda: vec_terms.step(a), vec_terms._core),
+            "VppWalkerVectorEnv.step, copy=True": (lambda: vec_copy.step(a), vec_copy._core),
         }
         total: dict[str, list[float]] = {k: [] for k in calls}
         outside: dict[str, list[float]] = {k: [] for k in calls}
@@ -83,7 +91,7 @@ def bench_overhead(reps: int) -> None:
                 t = clock() - t0
                 total[k].append(t)
                 outside[k].append(t - c.last_step_seconds)
-        label = "sequential (num_threads=1)" if threads == 1 else f"rayon global pool ({os.cpu_count()} cores)"
+        label = f"{n} envs, " + ("num_threads=1" if threads == 1 else f"num_threads=None ({os.cpu_count()} cores)")
         print(f"  {label}:{'call':>22} {'outside the Rust step':>22}")
         for k in calls:
             print(f"    {k:42s} {np.median(total[k]) * 1e6:8.2f} us {np.median(outside[k]) * 1e6:12.2f} us")
@@ -91,14 +99,14 @@ def bench_overhead(reps: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 64])
     ap.add_argument("--seconds", type=float, default=2.0, help="measurement time per cell")
     ap.add_argument("--reps", type=int, default=2000)
     args = ap.parse_args()
     print(f"vppwalker {vppwalker.__version__} ({vppwalker.build_profile} build), {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f}")
     bench_sizes(args.sizes, args.seconds)
-    bench_overhead(args.reps)
+    bench_overhead(args.sizes, args.reps)
 
 
 if __name__ == "__main__":
