@@ -57,20 +57,20 @@ impl Outputs {
         }
     }
 
-    /// Still the contiguous arrays of the sizes we allocated? Python may have reshaped or
+    /// Still the contiguous arrays of the shapes we allocated? Python may have reshaped or
     /// resized a returned array in place (`a.shape = ...`, `a.resize(..., refcheck=False)`).
     fn intact(&self, py: Python<'_>, n: usize, o: usize) -> bool {
         fn ok<T: numpy::Element, D: numpy::ndarray::Dimension>(
             a: &Bound<'_, numpy::PyArray<T, D>>,
-            len: usize,
+            shape: &[usize],
         ) -> bool {
-            a.is_c_contiguous() && a.len() == len
+            a.is_c_contiguous() && a.shape() == shape
         }
-        ok(self.obs.bind(py), n * o)
-            && ok(self.reward.bind(py), n)
-            && ok(self.terminated.bind(py), n)
-            && ok(self.truncated.bind(py), n)
-            && ok(self.terms.bind(py), n * RewardTerm::COUNT)
+        ok(self.obs.bind(py), &[n, o])
+            && ok(self.reward.bind(py), &[n])
+            && ok(self.terminated.bind(py), &[n])
+            && ok(self.truncated.bind(py), &[n])
+            && ok(self.terms.bind(py), &[n, RewardTerm::COUNT])
     }
 }
 

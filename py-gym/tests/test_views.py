@@ -166,8 +166,10 @@ def test_sb3_rollout_buffer_holds_the_observations_the_env_returned():
     # One rollout and one update; the update reads the buffer but leaves its rows as stored.
     model.learn(total_timesteps=steps * n)
     buf = model.rollout_buffer
-    recorded = np.stack(env.obs[:steps])
-    assert np.array_equal(buf.observations, recorded)
+    recorded = np.stack(env.obs[:steps])  # (steps, envs, obs)
+    # The update flattened the buffer env-major (SB3's swap_and_flatten).
+    assert buf.observations.shape == (steps * n, 85)
+    assert np.array_equal(buf.observations, recorded.swapaxes(0, 1).reshape(steps * n, 85))
     starts = np.stack([np.ones(n, bool)] + env.dones[: steps - 1]).astype(np.float32)
     assert np.array_equal(buf.episode_starts, starts)
     assert np.stack(env.dones).any()  # episodes ended inside the rollout
