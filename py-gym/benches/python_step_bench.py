@@ -97,6 +97,20 @@ def bench_overhead(sizes: list[int], reps: int) -> None:
             print(f"    {k:42s} {np.median(total[k]) * 1e6:8.2f} us {np.median(outside[k]) * 1e6:12.2f} us")
 
 
+def bench_render(reps: int = 50) -> None:
+    """Milliseconds per ``render()`` of the rgb_array stick figure (what RecordVideo pays per
+    frame); median of ``reps`` frames of a walking env."""
+    env = VppWalkerEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    times = []
+    for _ in range(reps):
+        env.step(np.zeros(env.action_space.shape, np.float32))
+        t0 = time.perf_counter()
+        env.render()
+        times.append(time.perf_counter() - t0)
+    print(f"render rgb_array {env.render().shape}: {np.median(times) * 1e3:.2f} ms per frame (median of {reps})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 64])
@@ -107,6 +121,7 @@ def main() -> None:
           f"load average {os.getloadavg()[0]:.2f}")
     bench_sizes(args.sizes, args.seconds)
     bench_overhead(args.sizes, args.reps)
+    bench_render()
 
 
 if __name__ == "__main__":

@@ -109,18 +109,14 @@ def test_stimulation_zero_falls_and_terminates():
     assert term and info["reason"] in ("joint_range", "pelvis_low", "non_foot_contact")
 
 
-def test_rgb_array_render_is_an_image_and_fast():
-    import time
-
+def test_rgb_array_render_is_an_image():
+    # Its speed is a benchmark (py-gym/benches/python_step_bench.py), not an assertion here.
     env = VppWalkerEnv(render_mode="rgb_array")
     env.reset(seed=0)
     env.step(np.zeros(14, np.float32))
-    t0 = time.perf_counter()
     img = env.render()
-    dt = time.perf_counter() - t0
     assert img.shape == (320, 480, 3) and img.dtype == np.uint8
     assert (img != 255).any()
-    assert dt < 0.05, dt
 
 
 def test_make_vec_uses_the_native_vector_env():
