@@ -394,21 +394,8 @@ impl RemoteBatchEnv {
         let obs = reply
             .f32_array("obs", &[n as u32, o as u32])
             .map_err(|e| protocol(&key, e))?;
-        self.buffers = BatchBuffers {
-            obs: obs.to_vec(),
-            reward: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
-            reason: vec![0; n],
-            terms: vec![0.0; n * RewardTerm::COUNT],
-            final_obs: vec![0.0; n * o],
-            has_final: vec![false; n],
-            was_reset: vec![false; n],
-            stride_done: vec![false; n],
-            episode_return: vec![0.0; n],
-            episode_length: vec![0; n],
-            gait: vec![f64::NAN; n * GAIT_STATS],
-        };
+        self.buffers = BatchBuffers::new(n, o);
+        self.buffers.obs.copy_from_slice(obs);
         Ok(&self.buffers.obs)
     }
 

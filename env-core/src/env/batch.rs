@@ -78,6 +78,29 @@ pub struct BatchBuffers {
     pub gait: Vec<f64>,
 }
 
+impl BatchBuffers {
+    /// Zeroed buffers for `n` envs with observations of length `obs_dim` (gait statistics NaN:
+    /// no stride yet).
+    pub fn new(n: usize, obs_dim: usize) -> Self {
+        let o = obs_dim;
+        BatchBuffers {
+            obs: vec![0.0; n * o],
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            reason: vec![0; n],
+            terms: vec![0.0; n * RewardTerm::COUNT],
+            final_obs: vec![0.0; n * o],
+            has_final: vec![false; n],
+            was_reset: vec![false; n],
+            stride_done: vec![false; n],
+            episode_return: vec![0.0; n],
+            episode_length: vec![0; n],
+            gait: vec![f64::NAN; n * GAIT_STATS],
+        }
+    }
+}
+
 /// Per-env scratch of one step, scattered into the SoA buffers afterwards.
 #[derive(Clone, Copy, Debug)]
 struct EnvOut {
@@ -165,21 +188,7 @@ impl BatchEnv {
             || workers < 2
             || (n as u64).saturating_mul(substeps) < PAR_MIN_STEPS;
         let (o, a) = (spec.obs_dim(), spec.action_dim());
-        let buffers = BatchBuffers {
-            obs: vec![0.0; n * o],
-            reward: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
-            reason: vec![0; n],
-            terms: vec![0.0; n * RewardTerm::COUNT],
-            final_obs: vec![0.0; n * o],
-            has_final: vec![false; n],
-            was_reset: vec![false; n],
-            stride_done: vec![false; n],
-            episode_return: vec![0.0; n],
-            episode_length: vec![0; n],
-            gait: vec![f64::NAN; n * GAIT_STATS],
-        };
+        let buffers = BatchBuffers::new(n, o);
         Ok(Self {
             envs: (0..n).map(|_| Env::new(spec.clone())).collect(),
             mode,
