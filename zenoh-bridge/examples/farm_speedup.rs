@@ -22,10 +22,8 @@ use env_core::optimize::objective::Task;
 use env_core::optimize::run::{
     run_with, CandidateEvaluator, GenerationReport, LocalEvaluator, RunConfig,
 };
-use vpp_bridge::client::discover;
-use vpp_bridge::config::SessionOptions;
+use vpp_bridge::client::{discover, open_client};
 use vpp_bridge::farm::{RemoteEvaluator, Servers};
-use zenoh::Wait;
 
 #[derive(Parser)]
 struct Args {
@@ -85,17 +83,8 @@ fn main() {
             Serve(child)
         })
         .collect();
-    let session = zenoh::open(
-        SessionOptions {
-            connect: ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect(),
-            client: true,
-            ..Default::default()
-        }
-        .build()
-        .unwrap(),
-    )
-    .wait()
-    .unwrap();
+    let session =
+        open_client(ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect()).unwrap();
     discover(&session, "speed", 2, Duration::from_secs(10)).unwrap();
 
     let tmp = std::env::temp_dir().join(format!("vpp-speed-{}", std::process::id()));

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 
 use clap::Parser;
 use env_core::env::{AutoresetMode, BatchEnv, EnvSpec};
-use vpp_bridge::client::{discover, RemoteBatchEnv, Server};
+use vpp_bridge::client::{discover, open_client, RemoteBatchEnv, Server};
 use vpp_bridge::codec::{Data, Kind, Message};
 use vpp_bridge::config::SessionOptions;
 use vpp_bridge::server::{serve, ServerOptions};
@@ -87,17 +87,7 @@ fn main() {
     let s = server_session.clone();
     std::thread::spawn(move || serve(&s, opts));
 
-    let client = zenoh::open(
-        SessionOptions {
-            connect: vec![endpoint],
-            client: true,
-            ..Default::default()
-        }
-        .build()
-        .unwrap(),
-    )
-    .wait()
-    .unwrap();
+    let client = open_client(vec![endpoint]).unwrap();
     discover(&client, "bench", 1, Duration::from_secs(10)).unwrap();
     let server = Server::new(&client, "bench", "s0", Duration::from_secs(10)).unwrap();
     let mut remote = RemoteBatchEnv::connect(server).unwrap();

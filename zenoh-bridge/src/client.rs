@@ -18,6 +18,7 @@ use zenoh::query::{ConsolidationMode, Querier, Reply};
 use zenoh::{Session, Wait};
 
 use crate::codec::{Data, ErrorCode, Kind, Message};
+use crate::config::SessionOptions;
 use crate::keys::{self, ServerKeys};
 use crate::BridgeError;
 
@@ -239,6 +240,24 @@ fn field<T>(key: &str, r: Result<Option<T>, crate::codec::FieldError>) -> Result
             message: e.to_string(),
         }),
     }
+}
+
+/// Opens a session that reaches servers at `endpoints` (e.g. `tcp/127.0.0.1:7447`) with the
+/// bridge's loopback defaults ([`SessionOptions`]: scouting off) and listens nowhere, so it
+/// never takes a server's port.
+///
+/// # Errors
+/// [`BridgeError::Zenoh`] when the session cannot open.
+pub fn open_client(endpoints: Vec<String>) -> Result<Session, BridgeError> {
+    let config = SessionOptions {
+        connect: endpoints,
+        client: true,
+        ..Default::default()
+    }
+    .build()?;
+    zenoh::open(config)
+        .wait()
+        .map_err(|e| BridgeError::Zenoh(e.to_string()))
 }
 
 /// Names of the servers alive in `namespace`, sorted: polls the liveliness tokens until at

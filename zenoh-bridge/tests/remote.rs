@@ -15,10 +15,9 @@ use env_core::optimize::run::{
 use env_core::optimize::space::ParamSpace;
 use env_core::optimize::OptimizeError;
 use env_core::Model;
-use vpp_bridge::client::{discover, RemoteBatchEnv, Server};
-use vpp_bridge::config::SessionOptions;
+use vpp_bridge::client::{discover, open_client, RemoteBatchEnv, Server};
 use vpp_bridge::farm::{RemoteEvaluator, Servers};
-use zenoh::{Session, Wait};
+use zenoh::Session;
 
 /// A `vpp-bridge serve` child, killed when dropped.
 struct Serve(Child);
@@ -44,14 +43,8 @@ fn serve(namespace: &str, name: &str, port: u16, envs: usize) -> Serve {
 
 /// A client peer that listens nowhere and connects to the servers' ports.
 fn client(ports: &[u16]) -> Session {
-    let config = SessionOptions {
-        connect: ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect(),
-        client: true,
-        ..Default::default()
-    }
-    .build()
-    .expect("config");
-    zenoh::open(config).wait().expect("session opens")
+    open_client(ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect())
+        .expect("session opens")
 }
 
 /// A short run that depends on every eval setting: a target speed other than the protocol's
