@@ -10,6 +10,16 @@ from vppwalker.errors import ConfigError
 KW = dict(max_episode_seconds=0.05)
 
 
+def reset_pair(seed, a=None, b=None):
+    """Two 2-env vector envs with keywords ``a`` and ``b`` (default: views, and fresh copies as
+    the reference), reset with the same seed."""
+    envs = [VppWalkerVectorEnv(num_envs=2, **(kw if kw is not None else dflt), **KW)
+            for kw, dflt in ((a, {}), (b, {"copy": True}))]
+    for e in envs:
+        e.reset(seed=seed)
+    return envs
+
+
 def actions(k, n, dim=14):
     i = np.arange(n * dim, dtype=np.float32).reshape(n, dim)
     return (np.sin(0.37 * i + 0.11 * k) * 0.5).astype(np.float32)
@@ -64,10 +74,7 @@ def test_reset_returns_a_fresh_array_that_steps_do_not_touch():
 
 
 def test_writing_into_a_returned_array_does_not_leak_into_the_next_steps():
-    vec = VppWalkerVectorEnv(num_envs=2, **KW)
-    ref = VppWalkerVectorEnv(num_envs=2, copy=True, **KW)
-    vec.reset(seed=2)
-    ref.reset(seed=2)
+    vec, ref = reset_pair(2)
     for k in range(4):
         obs, rew, *_ = vec.step(actions(k, 2))
         assert np.array_equal(obs, ref.step(actions(k, 2))[0])
@@ -76,10 +83,7 @@ def test_writing_into_a_returned_array_does_not_leak_into_the_next_steps():
 
 
 def test_a_reshaped_ring_array_is_replaced_not_written_out_of_shape():
-    vec = VppWalkerVectorEnv(num_envs=2, **KW)
-    ref = VppWalkerVectorEnv(num_envs=2, copy=True, **KW)
-    vec.reset(seed=3)
-    ref.reset(seed=3)
+    vec, ref = reset_pair(3)
     obs = vec.step(actions(0, 2))[0]
     ref.step(actions(0, 2))
     obs.shape = (obs.size,)
@@ -90,20 +94,14 @@ def test_a_reshaped_ring_array_is_replaced_not_written_out_of_shape():
 
 
 def test_strided_float32_actions_are_accepted():
-    vec = VppWalkerVectorEnv(num_envs=2, copy=True, **KW)
-    ref = VppWalkerVectorEnv(num_envs=2, copy=True, **KW)
-    vec.reset(seed=5)
-    ref.reset(seed=5)
+    vec, ref = reset_pair(5, a={"copy": True})
     wide = np.zeros((2, 28), np.float32)
     wide[:, ::2] = actions(0, 2)
     assert np.array_equal(vec.step(wide[:, ::2])[0], ref.step(actions(0, 2))[0])
 
 
 def test_default_info_is_empty_until_an_episode_ends_and_terms_come_on_request():
-    vec = VppWalkerVectorEnv(num_envs=2, **KW)
-    with_terms = VppWalkerVectorEnv(num_envs=2, info_terms=True, **KW)
-    vec.reset(seed=0)
-    with_terms.reset(seed=0)
+    vec, with_terms = reset_pair(0, b={"info_terms": True})
     for k in range(5):
         *_, trunc, info = vec.step(actions(k, 2))
         *_, info_t = with_terms.step(actions(k, 2))
