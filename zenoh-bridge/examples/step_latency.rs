@@ -1,11 +1,20 @@
 //! Round-trip latency of a remote batched step, side by side with the local step it wraps.
 //!
 //! A server (its own Zenoh session, real TCP on loopback) runs in this process; a client session
-//! connects to it. Each iteration times, in turn: the local `BatchEnv::step` of 16 walkers,
-//! the same step through [`RemoteBatchEnv`] (same seed, same actions, so the server does the
-//! same physics), and a bare Zenoh `get` with payloads of the step's sizes. The per-iteration
-//! difference remote − local is the overhead of going over the wire (codec, copies, Zenoh,
-//! TCP, thread hand-offs). A pub/sub ping-pong of the same sizes follows, for reference.
+//! connects to it. Each iteration times, in turn, the same step of 16 walkers (same seed, same
+//! actions, so every side does the same physics):
+//! - the local `BatchEnv::step`;
+//! - [`RemoteBatchEnv`] over the `step` queryable and over the step stream (pub/sub);
+//! - the floor of any transport on this machine: a plain TCP socket on loopback carrying the
+//!   same request and reply sizes to a thread that does the same step (no Zenoh, no codec).
+//!
+//! The wire's share of a round trip is the round trip minus the server's own time for the
+//! request (`server_ns` in the reply, decode to encode; for the TCP floor, the step). The
+//! paired difference remote − local is shown too (it also carries the physics' jitter). Bare
+//! Zenoh round trips without physics (a `get`, a pub/sub ping-pong) of the same sizes follow.
+//!
+//! On a virtual machine the wake-up of a thread that has slept through a 25 ms step can alone
+//! cost 100–200 µs; the TCP floor shows what this machine allows.
 //!
 //! Typical usage (release, nothing else running):
 //!
@@ -13,11 +22,13 @@
 //! cargo run --release -p zenoh-bridge --example step_latency -- --steps 1000
 //! ```
 
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
 use std::time::{Duration, Instant};
 
 use clap::Parser;
 use env_core::env::{AutoresetMode, BatchEnv, EnvSpec};
-use vpp_bridge::client::{discover, open_client, RemoteBatchEnv, Server};
+use vpp_bridge::client::{discover, open_client, RemoteBatchEnv, Server, StepPath};
 use vpp_bridge::codec::{Data, Kind, Message};
 use vpp_bridge::config::SessionOptions;
 use vpp_bridge::server::{serve, ServerOptions};
@@ -27,7 +38,7 @@ use zenoh::Wait;
 
 #[derive(Parser)]
 struct Args {
-    /// Timed iterations (each one local step, one remote step, one bare get).
+    /// Timed iterations (each: one local step, one remote step per path, one TCP-floor step).
     #[arg(long, default_value_t = 1000)]
     steps: usize,
     /// Untimed iterations first.
@@ -36,7 +47,7 @@ struct Args {
     /// Walkers per batch.
     #[arg(long, default_value_t = 16)]
     envs: usize,
-    /// Loopback port of the server.
+    /// Loopback port of the server (the TCP floor listens on the next one).
     #[arg(long, default_value_t = 17581)]
     port: u16,
 }
@@ -57,6 +68,55 @@ fn loadavg() -> String {
         .ok()
         .and_then(|s| s.split_whitespace().next().map(str::to_string))
         .unwrap_or_else(|| "?".into())
+}
+
+/// The TCP floor's server: reads `request_len` bytes, steps its own batch with the actions
+/// they carry at `actions_at`, and answers `reply_len` bytes led by its step time (ns).
+fn tcp_floor_server(
+    listener: TcpListener,
+    mut env: BatchEnv,
+    request_len: usize,
+    actions_at: usize,
+    reply_len: usize,
+) {
+    let Ok((mut sock, _)) = listener.accept() else {
+        return;
+    };
+    sock.set_nodelay(true).expect("nodelay");
+    let n_actions = env.len() * env.act_dim();
+    let (mut request, mut reply) = (vec![0u8; request_len], vec![0u8; reply_len]);
+    let mut actions = vec![0.0f32; n_actions];
+    while sock.read_exact(&mut request).is_ok() {
+        let t = Instant::now();
+        for (a, b) in actions
+            .iter_mut()
+            .zip(request[actions_at..].chunks_exact(4))
+        {
+            *a = f32::from_le_bytes(b.try_into().expect("4 bytes"));
+        }
+        env.step(&actions).expect("floor step");
+        let ns = t.elapsed().as_nanos() as u64;
+        reply[..8].copy_from_slice(&ns.to_le_bytes());
+        if sock.write_all(&reply).is_err() {
+            return;
+        }
+    }
+}
+
+/// Timings of one way of stepping: round trips and the wire's share of each.
+#[derive(Default)]
+struct Path {
+    round_trip: Vec<f64>,
+    wire: Vec<f64>,
+    paired: Vec<f64>,
+}
+
+impl Path {
+    fn push(&mut self, round_trip: Duration, server_ns: u64, local: Duration) {
+        self.round_trip.push(us(round_trip));
+        self.wire.push(us(round_trip) - server_ns as f64 * 1e-3);
+        self.paired.push(us(round_trip) - us(local));
+    }
 }
 
 fn main() {
@@ -90,26 +150,85 @@ fn main() {
     let client = open_client(vec![endpoint]).unwrap();
     discover(&client, "bench", 1, Duration::from_secs(10)).unwrap();
     let server = Server::new(&client, "bench", "s0", Duration::from_secs(10)).unwrap();
-    let mut remote = RemoteBatchEnv::connect(server).unwrap();
-    let mut local = BatchEnv::new(spec, args.envs, AutoresetMode::NextStep, Some(1)).unwrap();
-    remote.reset(AutoresetMode::NextStep, Some(1)).unwrap();
+    let mut by_query = RemoteBatchEnv::connect_with(server.clone(), StepPath::Query).unwrap();
+    let mut by_stream = RemoteBatchEnv::connect_with(server, StepPath::Stream).unwrap();
+    let new_local = || BatchEnv::new(spec.clone(), args.envs, AutoresetMode::NextStep, Some(1));
+    let mut local = new_local().unwrap();
+    let mut floor_env = new_local().unwrap();
+    for remote in [&mut by_query, &mut by_stream] {
+        remote.reset(AutoresetMode::NextStep, Some(1)).unwrap();
+    }
     local.reset(Some(1)).unwrap();
+    floor_env.reset(Some(1)).unwrap();
     let (n, a) = (args.envs, local.act_dim());
 
-    // Bare round trip with the step's sizes: an echo queryable answering a reply-sized payload.
-    let request = Message::new(Kind::StepRequest, 1)
-        .with("session", vec![], Data::U64(vec![1]))
-        .with(
-            "actions",
-            vec![n as u32, a as u32],
-            Data::F32(vec![0.0; n * a]),
-        )
-        .encode()
-        .unwrap();
-    let actions = vec![0.0f32; n * a];
-    remote.step(&actions).unwrap();
-    let reply_len = remote.reply_bytes;
-    local.step(&actions).unwrap();
+    // Request and reply of the step's sizes, for the bare round trips and the TCP floor.
+    let step_request = |actions: &[f32]| {
+        Message::new(Kind::StepRequest, 1)
+            .with("session", vec![], Data::U64(vec![1]))
+            .with(
+                "actions",
+                vec![n as u32, a as u32],
+                Data::F32(actions.to_vec()),
+            )
+            .encode()
+            .unwrap()
+    };
+    let zeros = vec![0.0f32; n * a];
+    let request = step_request(&zeros);
+    let actions_at = request.len() - 4 * n * a;
+    by_query.step(&zeros).unwrap();
+    by_stream.step(&zeros).unwrap();
+    local.step(&zeros).unwrap();
+    floor_env.step(&zeros).unwrap();
+    let reply_len = by_query.reply_bytes;
+
+    let listener = TcpListener::bind(("127.0.0.1", args.port + 1)).unwrap();
+    let request_len = request.len();
+    std::thread::spawn(move || {
+        tcp_floor_server(listener, floor_env, request_len, actions_at, reply_len)
+    });
+    let mut floor = TcpStream::connect(("127.0.0.1", args.port + 1)).unwrap();
+    floor.set_nodelay(true).unwrap();
+    let mut floor_reply = vec![0u8; reply_len];
+
+    let (mut t_local, mut query, mut stream, mut tcp) =
+        (vec![], Path::default(), Path::default(), Path::default());
+    for i in 0..args.warmup + args.steps {
+        let actions: Vec<f32> = (0..n * a)
+            .map(|j| (0.3 * ((i * 7 + j) as f32).sin()).clamp(-1.0, 1.0))
+            .collect();
+        let t = Instant::now();
+        local.step(&actions).unwrap();
+        let dl = t.elapsed();
+        let t = Instant::now();
+        by_query.step(&actions).unwrap();
+        let dq = t.elapsed();
+        let t = Instant::now();
+        by_stream.step(&actions).unwrap();
+        let ds = t.elapsed();
+        let bytes = step_request(&actions);
+        let t = Instant::now();
+        floor.write_all(&bytes).unwrap();
+        floor.read_exact(&mut floor_reply).unwrap();
+        let dt = t.elapsed();
+        let floor_ns = u64::from_le_bytes(floor_reply[..8].try_into().unwrap());
+        for remote in [&by_query, &by_stream] {
+            assert_eq!(
+                remote.buffers.obs, local.buffers.obs,
+                "remote == local at {i}"
+            );
+        }
+        if i >= args.warmup {
+            t_local.push(us(dl));
+            query.push(dq, by_query.server_ns, dl);
+            stream.push(ds, by_stream.server_ns, dl);
+            tcp.push(dt, floor_ns, dl);
+        }
+    }
+
+    // Bare round trips without physics: an echo queryable answering a reply-sized payload,
+    // and a pub/sub ping-pong whose server side answers in the subscriber callback.
     let echo = server_session
         .declare_queryable("bench/echo")
         .callback(move |q| {
@@ -127,39 +246,6 @@ fn main() {
         .consolidation(ConsolidationMode::None)
         .wait()
         .unwrap();
-    let bare_get = || {
-        let t = Instant::now();
-        let replies = querier.get().payload(request.clone()).wait().unwrap();
-        let r = replies.recv().unwrap();
-        assert!(r.result().is_ok());
-        t.elapsed()
-    };
-
-    let (mut t_local, mut t_remote, mut t_diff, mut t_get) = (vec![], vec![], vec![], vec![]);
-    for i in 0..args.warmup + args.steps {
-        let actions: Vec<f32> = (0..n * a)
-            .map(|j| (0.3 * ((i * 7 + j) as f32).sin()).clamp(-1.0, 1.0))
-            .collect();
-        let t = Instant::now();
-        local.step(&actions).unwrap();
-        let dl = t.elapsed();
-        let t = Instant::now();
-        remote.step(&actions).unwrap();
-        let dr = t.elapsed();
-        let dg = bare_get();
-        assert_eq!(
-            remote.buffers.obs, local.buffers.obs,
-            "remote == local at {i}"
-        );
-        if i >= args.warmup {
-            t_local.push(us(dl));
-            t_remote.push(us(dr));
-            t_diff.push(us(dr) - us(dl));
-            t_get.push(us(dg));
-        }
-    }
-
-    // Pub/sub ping-pong with the same sizes (the server side answers in the callback).
     let pong = server_session
         .declare_publisher("bench/pong")
         .congestion_control(CongestionControl::Block)
@@ -184,12 +270,17 @@ fn main() {
         std::thread::sleep(Duration::from_millis(10));
     }
     std::thread::sleep(Duration::from_millis(200));
-    let mut t_pubsub = vec![];
+    let (mut t_get, mut t_pubsub) = (vec![], vec![]);
     for i in 0..args.warmup + args.steps {
+        let t = Instant::now();
+        let replies = querier.get().payload(request.clone()).wait().unwrap();
+        assert!(replies.recv().unwrap().result().is_ok());
+        let dg = t.elapsed();
         let t = Instant::now();
         ping.put(request.clone()).wait().unwrap();
         pongs.recv().unwrap();
         if i >= args.warmup {
+            t_get.push(us(dg));
             t_pubsub.push(us(t.elapsed()));
         }
     }
@@ -202,16 +293,23 @@ fn main() {
         request.len(),
         loadavg()
     );
-    println!("{:<44} {:>10} {:>10}", "", "p50 (us)", "p99 (us)");
-    for (name, v) in [
-        ("local BatchEnv::step", t_local),
-        ("remote step (RemoteBatchEnv, Rust client)", t_remote),
-        ("overhead = remote - local (paired)", t_diff),
-        ("bare zenoh get, same payload sizes", t_get),
-        ("bare zenoh pub/sub ping-pong, same sizes", t_pubsub),
+    println!("{:<58} {:>10} {:>10}", "", "p50 (us)", "p99 (us)");
+    let mut rows = vec![("local BatchEnv::step".to_string(), t_local)];
+    for (name, p) in [
+        ("remote, step queryable", query),
+        ("remote, step stream", stream),
+        ("TCP floor (plain socket, same sizes, same step)", tcp),
     ] {
-        let (p50, p99) = percentiles(v);
-        println!("{name:<44} {p50:>10.1} {p99:>10.1}");
+        rows.push((format!("{name}: round trip"), p.round_trip));
+        rows.push((format!("{name}: wire = round trip - server"), p.wire));
+        rows.push((format!("{name}: round trip - local (paired)"), p.paired));
     }
-    remote.close().unwrap();
+    rows.push(("bare zenoh get, no physics".into(), t_get));
+    rows.push(("bare zenoh pub/sub ping-pong, no physics".into(), t_pubsub));
+    for (name, v) in rows {
+        let (p50, p99) = percentiles(v);
+        println!("{name:<58} {p50:>10.1} {p99:>10.1}");
+    }
+    by_query.close().unwrap();
+    by_stream.close().unwrap();
 }

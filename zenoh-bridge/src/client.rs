@@ -15,6 +15,7 @@ use env_core::env::{AutoresetMode, BatchBuffers, RewardTerm, GAIT_STATS};
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::qos::CongestionControl;
 use zenoh::query::{ConsolidationMode, Querier, Reply};
+use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
 
 use crate::codec::{Data, ErrorCode, Kind, Message};
@@ -194,7 +195,13 @@ fn receive_sized(
         ),
     })?;
     let bytes = sample.payload().to_bytes();
-    let msg = Message::decode(&bytes).map_err(|e| ClientError::Protocol {
+    checked(key, seq, &bytes).map(|m| (m, bytes.len()))
+}
+
+/// Decodes a reply to request `seq`: an error reply becomes [`ClientError::Remote`], a reply
+/// to another request a [`ClientError::Protocol`].
+fn checked(key: &str, seq: u64, bytes: &[u8]) -> Result<Message, ClientError> {
+    let msg = Message::decode(bytes).map_err(|e| ClientError::Protocol {
         key: key.to_string(),
         message: e.to_string(),
     })?;
@@ -214,7 +221,7 @@ fn receive_sized(
             message: format!("reply to request {} for request {seq}", msg.seq),
         });
     }
-    Ok((msg, bytes.len()))
+    Ok(msg)
 }
 
 fn expect_kind(key: &str, msg: &Message, kind: Kind) -> Result<(), ClientError> {
@@ -316,6 +323,8 @@ pub struct RemoteBatchEnv {
     server: Server,
     /// Pre-declared `step` querier: saves resolving the key and building the query per step.
     step: Querier<'static>,
+    /// The step stream, when [`StepPath`] chose it.
+    stream: Option<StepStream>,
     session_id: u64,
     /// The server's `info` JSON.
     pub info: serde_json::Value,
@@ -326,6 +335,131 @@ pub struct RemoteBatchEnv {
     pub buffers: BatchBuffers,
     /// Size of the last step reply on the wire (bytes).
     pub reply_bytes: usize,
+    /// The server's time for the last step, decode to encode (its reply's `server_ns`; 0
+    /// from a server that does not send it): a round trip minus this is the wire's share.
+    pub server_ns: u64,
+}
+
+/// How [`RemoteBatchEnv::step`] reaches the server (`PROTOCOL.md` "Step stream").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum StepPath {
+    /// The step stream when the server offers it (`info.step_stream`), else the queryable.
+    #[default]
+    Auto,
+    /// The `step` queryable: one Zenoh query per step.
+    Query,
+    /// The step stream: one publication each way; an error if the server does not offer it.
+    Stream,
+}
+
+/// A session's step stream: requests published on `stream/<id>/request`, replies received on
+/// `stream/<id>/reply`. Fewer Zenoh messages and thread hand-offs per step than a query.
+struct StepStream {
+    requests: zenoh::pubsub::Publisher<'static>,
+    replies: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    key: String,
+}
+
+/// How often a stream wait checks that the server still subscribes.
+const STREAM_POLL: Duration = Duration::from_millis(100);
+
+impl StepStream {
+    /// Declares both ends and pings (an `InfoRequest`, answered with an `Ack`) until the
+    /// server answers: subscriptions propagate asynchronously, so a request published before
+    /// both sides know of each other's would reach nobody or be answered to nobody.
+    fn open(server: &Server, id: u64) -> Result<Self, ClientError> {
+        let key = server.keys.stream_request(id);
+        let setup = |e: zenoh::Error| ClientError::Setup(format!("{key}: {e}"));
+        let replies = server
+            .session
+            .declare_subscriber(server.keys.stream_reply(id))
+            .wait()
+            .map_err(setup)?;
+        let requests = server
+            .session
+            .declare_publisher(key.clone())
+            .congestion_control(CongestionControl::Block)
+            .express(true)
+            .wait()
+            .map_err(setup)?;
+        let stream = Self {
+            requests,
+            replies,
+            key,
+        };
+        let deadline = Instant::now() + server.timeout;
+        let mut wait = Duration::from_millis(5);
+        loop {
+            let seq = next_seq();
+            let ping = encode(&stream.key, &Message::new(Kind::InfoRequest, seq), seq)?;
+            stream.publish(ping)?;
+            let until = (Instant::now() + wait).min(deadline);
+            match stream.receive(seq, until) {
+                Ok((reply, _)) => {
+                    expect_kind(&stream.key, &reply, Kind::Ack)?;
+                    return Ok(stream);
+                }
+                Err(ClientError::Gone { .. }) if Instant::now() < deadline => {
+                    wait = (wait * 2).min(Duration::from_millis(200));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    fn publish(&self, bytes: Vec<u8>) -> Result<(), ClientError> {
+        self.requests
+            .put(bytes)
+            .wait()
+            .map_err(|e| ClientError::Gone {
+                key: self.key.clone(),
+                why: format!("publication failed: {e}"),
+            })
+    }
+
+    /// The reply to request `seq` (older replies, of requests that timed out, are skipped),
+    /// before `deadline`; [`ClientError::Gone`] when it passes or the server stops
+    /// subscribing (killed, session closed).
+    fn receive(&self, seq: u64, deadline: Instant) -> Result<(Message, usize), ClientError> {
+        let gone = |why: String| ClientError::Gone {
+            key: self.key.clone(),
+            why,
+        };
+        loop {
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(gone("no reply before the timeout".into()));
+            }
+            let sample = self
+                .replies
+                .recv_timeout((deadline - now).min(STREAM_POLL))
+                .map_err(|e| gone(format!("reply subscriber closed: {e}")))?;
+            let Some(sample) = sample else {
+                let matching = self.requests.matching_status().wait();
+                if !matching.map(|m| m.matching()).unwrap_or(false) {
+                    return Err(gone(
+                        "the server no longer subscribes to the step stream".into(),
+                    ));
+                }
+                continue;
+            };
+            let bytes = sample.payload().to_bytes();
+            let Some(reply_seq) = bytes
+                .get(8..16)
+                .and_then(|b| b.try_into().ok())
+                .map(u64::from_le_bytes)
+            else {
+                return Err(ClientError::Protocol {
+                    key: self.key.clone(),
+                    message: format!("a {}-byte reply has no header", bytes.len()),
+                });
+            };
+            if reply_seq < seq {
+                continue;
+            }
+            return checked(&self.key, seq, &bytes).map(|m| (m, bytes.len()));
+        }
+    }
 }
 
 impl std::fmt::Debug for RemoteBatchEnv {
@@ -340,9 +474,14 @@ impl std::fmt::Debug for RemoteBatchEnv {
 
 impl RemoteBatchEnv {
     /// Opens a client session on `server` (its `info` is fetched; no walker exists until
-    /// [`RemoteBatchEnv::reset`]). Sets `express` on the step queries: they skip Zenoh's
-    /// batching, which is what a small request waiting for its answer wants.
+    /// [`RemoteBatchEnv::reset`]), stepping over the step stream when the server offers it.
     pub fn connect(server: Server) -> Result<Self, ClientError> {
+        Self::connect_with(server, StepPath::Auto)
+    }
+
+    /// [`RemoteBatchEnv::connect`] with the step path chosen. Steps go out `express`: they
+    /// skip Zenoh's batching, which is what a small request waiting for its answer wants.
+    pub fn connect_with(server: Server, path: StepPath) -> Result<Self, ClientError> {
         let info = server.info()?;
         let key = server.keys.info();
         let dim = |name: &str| {
@@ -366,9 +505,22 @@ impl RemoteBatchEnv {
             .map_err(|e| ClientError::Setup(format!("{}: {e}", server.keys.step())))?;
         // A session id unique to this client: process id and a process-wide counter.
         let session_id = (u64::from(std::process::id()) << 32) | next_seq();
+        let offered = info["step_stream"].as_bool() == Some(true);
+        let stream = match path {
+            StepPath::Query => None,
+            StepPath::Auto if !offered => None,
+            StepPath::Stream if !offered => {
+                return Err(ClientError::Setup(format!(
+                    "{}: the server does not offer the step stream (info.step_stream)",
+                    server.keys.base
+                )))
+            }
+            _ => Some(StepStream::open(&server, session_id)?),
+        };
         Ok(Self {
             server,
             step,
+            stream,
             session_id,
             info,
             num_envs,
@@ -376,9 +528,14 @@ impl RemoteBatchEnv {
             act_dim,
             buffers: BatchBuffers::default(),
             reply_bytes: 0,
+            server_ns: 0,
         })
     }
 
+    /// The id of this client's session on the server (`PROTOCOL.md` "session").
+    pub fn session_id(&self) -> u64 {
+        self.session_id
+    }
     /// Walkers in the batch.
     pub fn num_envs(&self) -> usize {
         self.num_envs
@@ -431,14 +588,23 @@ impl RemoteBatchEnv {
             .with("session", vec![], Data::U64(vec![self.session_id]))
             .with("actions", vec![n, a], Data::F32(actions.to_vec()));
         let bytes = encode(&key, &msg, seq)?;
-        let replies = self
-            .step
-            .get()
-            .payload(bytes)
-            .wait()
-            .map_err(|e| ClientError::Setup(format!("{key}: {e}")))?;
-        let (r, bytes) = receive_sized(&key, seq, &replies)?;
+        let (r, bytes) = match &self.stream {
+            Some(stream) => {
+                stream.publish(bytes)?;
+                stream.receive(seq, Instant::now() + self.server.timeout)?
+            }
+            None => {
+                let replies = self
+                    .step
+                    .get()
+                    .payload(bytes)
+                    .wait()
+                    .map_err(|e| ClientError::Setup(format!("{key}: {e}")))?;
+                receive_sized(&key, seq, &replies)?
+            }
+        };
         self.reply_bytes = bytes;
+        self.server_ns = r.scalar_u64("server_ns").ok().flatten().unwrap_or(0);
         expect_kind(&key, &r, Kind::StepReply)?;
         let p = |e| protocol(&key, e);
         let b = &mut self.buffers;

@@ -1,5 +1,6 @@
-//! The `vpp-bridge serve` server: queryables `info`, `reset`, `step`, `eval`, a liveliness
-//! token and the rollout publishers of one server (`PROTOCOL.md`).
+//! The `vpp-bridge serve` server: queryables `info`, `reset`, `step`, `eval`, the step stream
+//! (the same step over pub/sub, for latency), a liveliness token and the rollout publishers of
+//! one server (`PROTOCOL.md`).
 //!
 //! (request bytes) → decode → handler → (reply bytes). Every failure of a request becomes an
 //! error reply with a code and a message quoting the bad value; nothing a peer sends can stop
@@ -18,6 +19,7 @@ use env_core::sim::dynamics::{self, NM};
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 use zenoh::query::Query;
+use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
 
 use crate::codec::{Data, ErrorCode, Kind, Message, VERSION};
@@ -258,6 +260,27 @@ pub fn serve(session: &Session, opts: ServerOptions) -> Result<(), BridgeError> 
         }
         queryables.push(q);
     }
+    // The step stream: the same step, over pub/sub (one Zenoh message each way, no query
+    // bookkeeping), answered by as many workers as `step`.
+    let stream = Arc::new(
+        session
+            .declare_subscriber(keys.stream_requests())
+            .wait()
+            .map_err(z)?,
+    );
+    for _ in 0..shared.opts.step_workers.max(1) {
+        let (stream, shared, session, keys) = (
+            stream.clone(),
+            shared.clone(),
+            session.clone(),
+            keys.clone(),
+        );
+        threads.push(std::thread::spawn(move || {
+            while let Ok(sample) = stream.recv() {
+                answer_stream(&shared, &session, &keys, &sample);
+            }
+        }));
+    }
     let _token = session
         .liveliness()
         .declare_token(keys.alive())
@@ -273,12 +296,58 @@ pub fn serve(session: &Session, opts: ServerOptions) -> Result<(), BridgeError> 
     Ok(())
 }
 
-/// Decode, dispatch, reply; never panics out (a panic in a handler becomes an error reply).
+/// Answers a query: [`respond`], then the reply (a reply takes the congestion control of its
+/// query; the clients ask with `Block`).
 fn answer(shared: &Shared, query: &Query, handler: Handler) {
-    let payload = query.payload().map(|p| p.to_bytes().into_owned());
-    let reply = match payload {
+    let bytes = respond(query.payload().map(|p| p.to_bytes()).as_deref(), |msg| {
+        handler(shared, msg)
+    });
+    // Express: a reply is one message somebody waits for, so it skips Zenoh's batching.
+    if let Err(e) = query
+        .reply(query.key_expr().clone(), bytes)
+        .express(true)
+        .wait()
+    {
+        eprintln!("vpp-bridge: reply to {} failed: {e}", query.key_expr());
+    }
+}
+
+/// Answers one step-stream publication: [`respond`] with the session of its key, then a
+/// publication on that session's reply key (`PROTOCOL.md` "Step stream").
+fn answer_stream(shared: &Shared, session: &Session, keys: &ServerKeys, sample: &Sample) {
+    let Some(id) = keys.stream_session_of(sample.key_expr().as_str()) else {
+        // The subscription is `stream/*/request`: only a non-u64 id gets here, and there is
+        // no reply key to answer on.
+        eprintln!(
+            "vpp-bridge: step-stream key {} has no session id",
+            sample.key_expr()
+        );
+        return;
+    };
+    let bytes = respond(Some(&*sample.payload().to_bytes()), |msg| {
+        handle_stream(shared, id, msg)
+    });
+    if let Err(e) = session
+        .put(keys.stream_reply(id), bytes)
+        .congestion_control(CongestionControl::Block)
+        .express(true)
+        .wait()
+    {
+        eprintln!("vpp-bridge: step-stream reply to session {id} failed: {e}");
+    }
+}
+
+/// Request bytes → reply bytes: decode, dispatch to `handler`, encode, with the server's time
+/// for all of it in the reply's `server_ns` (so a client can split a round trip into the
+/// server's work and the wire). Never panics out: a panic in a handler becomes an error reply.
+fn respond(
+    payload: Option<&[u8]>,
+    handler: impl FnOnce(&Message) -> Result<Message, Failure>,
+) -> Vec<u8> {
+    let start = Instant::now();
+    let mut reply = match payload {
         None => Message::error(0, ErrorCode::Malformed, "empty request payload"),
-        Some(bytes) => match Message::decode(&bytes) {
+        Some(bytes) => match Message::decode(bytes) {
             Err(e) => {
                 let code = match e {
                     crate::codec::DecodeError::Version { .. } => ErrorCode::Version,
@@ -293,9 +362,8 @@ fn answer(shared: &Shared, query: &Query, handler: Handler) {
             }
             Ok(msg) => {
                 let seq = msg.seq;
-                let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    handler(shared, &msg)
-                }));
+                let result =
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| handler(&msg)));
                 match result {
                     Ok(Ok(mut reply)) => {
                         reply.seq = seq;
@@ -307,7 +375,9 @@ fn answer(shared: &Shared, query: &Query, handler: Handler) {
             }
         },
     };
-    let bytes = reply.encode().unwrap_or_else(|e| {
+    let ns = u64::try_from(start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+    reply.push("server_ns", vec![], Data::U64(vec![ns]));
+    reply.encode().unwrap_or_else(|e| {
         Message::error(
             reply.seq,
             ErrorCode::Internal,
@@ -315,16 +385,7 @@ fn answer(shared: &Shared, query: &Query, handler: Handler) {
         )
         .encode()
         .unwrap_or_default()
-    });
-    // A reply takes the congestion control of its query (the clients ask with Block). Express:
-    // a reply is one message somebody waits for, so it skips Zenoh's batching.
-    if let Err(e) = query
-        .reply(query.key_expr().clone(), bytes)
-        .express(true)
-        .wait()
-    {
-        eprintln!("vpp-bridge: reply to {} failed: {e}", query.key_expr());
-    }
+    })
 }
 
 fn expect(msg: &Message, kind: Kind) -> Result<(), Failure> {
@@ -362,6 +423,7 @@ fn info_json(opts: &ServerOptions, keys: &ServerKeys) -> String {
         "eval_metrics": METRIC_NAMES,
         "chunk_steps": opts.chunk_steps,
         "max_sessions": opts.max_sessions,
+        "step_stream": true,
         "spec": serde_json::from_str::<serde_json::Value>(&spec.spec.to_json()).unwrap_or_default(),
     })
     .to_string()
@@ -470,7 +532,31 @@ fn bools(v: &[bool]) -> Data {
 
 fn handle_step(shared: &Shared, msg: &Message) -> Result<Message, Failure> {
     expect(msg, Kind::StepRequest)?;
-    let id = session_id(msg)?;
+    step_session(shared, session_id(msg)?, msg)
+}
+
+/// The step stream takes a `StepRequest` of the session its key names (a `session` field, if
+/// any, must agree) and answers an `InfoRequest` with an `Ack`: the ping a client sends until
+/// the path works both ways.
+fn handle_stream(shared: &Shared, id: u64, msg: &Message) -> Result<Message, Failure> {
+    match msg.kind {
+        Kind::InfoRequest => Ok(Message::new(Kind::Ack, 0)),
+        Kind::StepRequest => match msg.scalar_u64("session")? {
+            Some(other) if other != id => Err(Failure(
+                ErrorCode::BadRequest,
+                format!("session {other} in a request on the stream key of session {id}"),
+            )),
+            _ => step_session(shared, id, msg),
+        },
+        k => Err(Failure(
+            ErrorCode::WrongKind,
+            format!("got a {k:?} message, the step stream takes StepRequest or InfoRequest"),
+        )),
+    }
+}
+
+/// Steps session `id` with the `actions` of `msg`.
+fn step_session(shared: &Shared, id: u64, msg: &Message) -> Result<Message, Failure> {
     let slot = lock(&shared.sessions).get(&id).cloned().ok_or_else(|| {
         Failure(
             ErrorCode::NoSession,

@@ -1,7 +1,8 @@
 //! The Rust clients against real `vpp-bridge serve` processes on loopback (explicit ports,
 //! scouting off): a CMA-ES run farmed out to two servers writes the files of a local run, a
-//! server killed mid-generation loses its share to the other, and a remote batch steps like a
-//! local `BatchEnv`.
+//! server killed mid-generation loses its share to the other, a remote batch steps like a
+//! local `BatchEnv` over the step queryable and the step stream, the step stream answers bad
+//! messages with error replies, and a killed server is an error at once.
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -15,9 +16,12 @@ use env_core::optimize::run::{
 use env_core::optimize::space::ParamSpace;
 use env_core::optimize::OptimizeError;
 use env_core::Model;
-use vpp_bridge::client::{discover, open_client, RemoteBatchEnv, Server};
+use vpp_bridge::client::{discover, open_client, ClientError, RemoteBatchEnv, Server, StepPath};
+use vpp_bridge::codec::{Data, ErrorCode, Kind, Message};
 use vpp_bridge::farm::{RemoteEvaluator, Servers};
-use zenoh::Session;
+use vpp_bridge::keys::ServerKeys;
+use zenoh::qos::CongestionControl;
+use zenoh::{Session, Wait};
 
 /// A `vpp-bridge serve` child, killed when dropped.
 struct Serve(Child);
@@ -228,13 +232,14 @@ fn an_eval_without_servers_is_an_error_not_a_hang() {
 }
 
 #[test]
-fn a_remote_batch_steps_like_a_local_one() {
+fn a_remote_batch_steps_like_a_local_one_over_both_step_paths() {
     let envs = 4;
     let _s = serve("env", "s0", 17566, envs);
     let session = client(&[17566]);
     discover(&session, "env", 1, Duration::from_secs(10)).expect("server up");
     let server = Server::new(&session, "env", "s0", Duration::from_secs(10)).expect("names");
-    let mut remote = RemoteBatchEnv::connect(server).expect("info");
+    let mut remotes = [StepPath::Query, StepPath::Stream, StepPath::Auto]
+        .map(|path| RemoteBatchEnv::connect_with(server.clone(), path).expect("info"));
     let mut local = BatchEnv::new(
         EnvSpec::default().validate().expect("default spec"),
         envs,
@@ -242,36 +247,175 @@ fn a_remote_batch_steps_like_a_local_one() {
         Some(1),
     )
     .expect("local batch");
-    assert_eq!(
-        (remote.num_envs(), remote.obs_dim()),
-        (envs, local.obs_dim())
-    );
-    let obs = remote
-        .reset(AutoresetMode::NextStep, Some(7))
-        .expect("reset")
-        .to_vec();
     local.reset(Some(7)).expect("local reset");
-    assert_eq!(obs, local.buffers.obs);
+    for remote in &mut remotes {
+        assert_eq!(
+            (remote.num_envs(), remote.obs_dim()),
+            (envs, local.obs_dim())
+        );
+        let obs = remote
+            .reset(AutoresetMode::NextStep, Some(7))
+            .expect("reset")
+            .to_vec();
+        assert_eq!(obs, local.buffers.obs);
+    }
     let a = local.act_dim();
     for t in 0..40 {
         let actions: Vec<f32> = (0..envs * a)
             .map(|i| (0.3 * ((t * 7 + i) as f32).sin()).clamp(-1.0, 1.0))
             .collect();
-        let r = remote.step(&actions).expect("remote step").clone();
         local.step(&actions).expect("local step");
         let l = &local.buffers;
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(r.obs, l.obs, "obs at step {t}");
-        assert_eq!(bits(&r.reward), bits(&l.reward), "reward at step {t}");
-        assert_eq!(bits(&r.terms), bits(&l.terms));
-        assert_eq!(bits(&r.gait), bits(&l.gait));
-        assert_eq!(bits(&r.episode_return), bits(&l.episode_return));
-        assert_eq!(r.episode_length, l.episode_length);
-        assert_eq!((&r.terminated, &r.truncated), (&l.terminated, &l.truncated));
-        assert_eq!(
-            (&r.reason, &r.stride_done, &r.was_reset),
-            (&l.reason, &l.stride_done, &l.was_reset)
-        );
+        for (path, remote) in remotes.iter_mut().enumerate() {
+            let r = remote.step(&actions).expect("remote step");
+            assert_eq!(r.obs, l.obs, "obs at step {t}, path {path}");
+            assert_eq!(bits(&r.reward), bits(&l.reward), "reward at step {t}");
+            assert_eq!(bits(&r.terms), bits(&l.terms));
+            assert_eq!(bits(&r.gait), bits(&l.gait));
+            assert_eq!(bits(&r.episode_return), bits(&l.episode_return));
+            assert_eq!(r.episode_length, l.episode_length);
+            assert_eq!((&r.terminated, &r.truncated), (&l.terminated, &l.truncated));
+            assert_eq!(
+                (&r.reason, &r.stride_done, &r.was_reset),
+                (&l.reason, &l.stride_done, &l.was_reset)
+            );
+            assert!(remote.server_ns > 0, "the reply carries the server's time");
+        }
     }
-    remote.close().expect("close");
+    for remote in remotes {
+        remote.close().expect("close");
+    }
+}
+
+/// Publishes `bytes` on the step-stream request key of session `id` and returns the reply
+/// published on its reply key.
+fn stream_exchange(session: &Session, keys: &ServerKeys, id: u64, bytes: Vec<u8>) -> Message {
+    let replies = session
+        .declare_subscriber(keys.stream_reply(id))
+        .wait()
+        .expect("subscriber");
+    let requests = session
+        .declare_publisher(keys.stream_request(id))
+        .congestion_control(CongestionControl::Block)
+        .wait()
+        .expect("publisher");
+    // Both subscriptions propagate asynchronously: publish until the reply comes.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline {
+        requests.put(bytes.clone()).wait().expect("put");
+        if let Ok(Some(sample)) = replies.recv_timeout(Duration::from_millis(100)) {
+            return Message::decode(&sample.payload().to_bytes()).expect("the reply decodes");
+        }
+    }
+    panic!("no reply on {}", keys.stream_reply(id));
+}
+
+fn error_code(m: &Message) -> Option<ErrorCode> {
+    assert_eq!(m.kind, Kind::Error, "{m:?}");
+    ErrorCode::from_code(m.scalar_u64("code").unwrap().unwrap() as u32)
+}
+
+#[test]
+fn the_step_stream_answers_bad_messages_with_errors_and_keeps_serving() {
+    let envs = 2;
+    let _s = serve("bad", "s0", 17567, envs);
+    let session = client(&[17567]);
+    discover(&session, "bad", 1, Duration::from_secs(10)).expect("server up");
+    let server = Server::new(&session, "bad", "s0", Duration::from_secs(10)).expect("names");
+    let keys = server.keys.clone();
+    let mut env = RemoteBatchEnv::connect_with(server, StepPath::Stream).expect("stream");
+    env.reset(AutoresetMode::NextStep, Some(1)).expect("reset");
+    let a = env.act_dim() as u32;
+    let me = env.session_id();
+    // Requests with seq 0: their error replies also reach `env`'s reply subscriber, which must
+    // skip them as replies to older requests.
+    let step = |session_field: Option<u64>, actions: Vec<f32>, rows: u32| {
+        let mut m =
+            Message::new(Kind::StepRequest, 0).with("actions", vec![rows, a], Data::F32(actions));
+        if let Some(s) = session_field {
+            m.push("session", vec![], Data::U64(vec![s]));
+        }
+        m.encode().expect("encodes")
+    };
+    let good = Message::new(Kind::StepRequest, 5)
+        .with(
+            "actions",
+            vec![envs as u32, a],
+            Data::F32(vec![0.0; envs * a as usize]),
+        )
+        .encode()
+        .expect("encodes");
+    let mut wrong_version = good.clone();
+    wrong_version[4] = 9;
+    let cases: Vec<(&str, u64, Vec<u8>, ErrorCode)> = vec![
+        (
+            "garbage",
+            1,
+            b"not a message".to_vec(),
+            ErrorCode::Malformed,
+        ),
+        (
+            "truncated",
+            1,
+            good[..good.len() - 3].to_vec(),
+            ErrorCode::Malformed,
+        ),
+        ("empty", 1, vec![], ErrorCode::Malformed),
+        ("wrong version", 1, wrong_version, ErrorCode::Version),
+        (
+            "wrong kind",
+            1,
+            Message::new(Kind::EvalRequest, 5).encode().unwrap(),
+            ErrorCode::WrongKind,
+        ),
+        ("unknown session", 99, good.clone(), ErrorCode::NoSession),
+        (
+            "session field of another session",
+            me,
+            step(Some(me + 1), vec![0.0; envs * a as usize], envs as u32),
+            ErrorCode::BadRequest,
+        ),
+        (
+            "wrong action shape",
+            me,
+            step(None, vec![0.0; a as usize], 1),
+            ErrorCode::BadRequest,
+        ),
+        (
+            "NaN action",
+            me,
+            step(None, vec![f32::NAN; envs * a as usize], envs as u32),
+            ErrorCode::Env,
+        ),
+    ];
+    // Session 1 is never reset: the cases on it fail before the session is looked up.
+    for (what, id, bytes, code) in cases {
+        let reply = stream_exchange(&session, &keys, id, bytes);
+        assert_eq!(error_code(&reply), Some(code), "{what}: {reply:?}");
+    }
+    // The client's own session still steps.
+    let actions = vec![0.0; envs * a as usize];
+    env.step(&actions).expect("the server keeps serving");
+    // A ping is answered with an Ack.
+    let ping = Message::new(Kind::InfoRequest, 3).encode().unwrap();
+    assert_eq!(stream_exchange(&session, &keys, 1, ping).kind, Kind::Ack);
+}
+
+#[test]
+fn a_server_killed_mid_stream_is_an_error_at_once_not_a_hang() {
+    let mut s = serve("gone", "s0", 17568, 2);
+    let session = client(&[17568]);
+    discover(&session, "gone", 1, Duration::from_secs(10)).expect("server up");
+    let server = Server::new(&session, "gone", "s0", Duration::from_secs(30)).expect("names");
+    let mut env = RemoteBatchEnv::connect_with(server, StepPath::Stream).expect("stream");
+    env.reset(AutoresetMode::NextStep, Some(1)).expect("reset");
+    let actions = vec![0.0; env.num_envs() * env.act_dim()];
+    env.step(&actions).expect("a step");
+    let _ = s.0.kill();
+    let _ = s.0.wait();
+    let t = Instant::now();
+    let err = env.step(&actions).expect_err("the server is gone");
+    assert!(matches!(err, ClientError::Gone { .. }), "{err}");
+    assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
 }
