@@ -56,18 +56,6 @@ def pct(x: list[float]) -> dict[str, float]:
     return {"p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)), "mean_us": float(a.mean())}
 
 
-def timed_steps(env, steps: int, warmup: int = 50) -> list[float]:
-    a = np.zeros((env.num_envs, env.single_action_space.shape[0]), np.float32)
-    env.reset(seed=0)
-    out = []
-    for i in range(warmup + steps):
-        t0 = time.perf_counter()
-        env.step(a)
-        if i >= warmup:
-            out.append(time.perf_counter() - t0)
-    return out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", type=int, default=16)
@@ -84,10 +72,34 @@ def main() -> None:
         procs.append(p)
         sess = connect([ep])
         wait(sess, ["rtt"])
+        # Interleaved, so every path sees the same machine load: local, step queryable, step
+        # stream. "wire" = round trip - the server's own time (server_ns of the reply).
         local = VppWalkerVectorEnv(num_envs=args.envs, num_threads=1, info_terms=False)
-        res["local_step"] = pct(timed_steps(local, args.steps))
-        remote = RemoteVectorEnv(["rtt"], namespace="bench", session=sess, info_terms=False)
-        res["remote_step"] = pct(timed_steps(remote, args.steps))
+        remotes = {path: RemoteVectorEnv(["rtt"], namespace="bench", session=sess, info_terms=False,
+                                         step_stream=path == "stream") for path in ("query", "stream")}
+        a = np.zeros((args.envs, local.single_action_space.shape[0]), np.float32)
+        for env in (local, *remotes.values()):
+            env.reset(seed=0)
+        times: dict[str, list[float]] = {k: [] for k in ("local", "query", "stream", "query_wire", "stream_wire")}
+        for i in range(50 + args.steps):
+            t0 = time.perf_counter()
+            local.step(a)
+            dt = {"local": time.perf_counter() - t0}
+            for path, env in remotes.items():
+                t0 = time.perf_counter()
+                env.step(a)
+                dt[path] = time.perf_counter() - t0
+                dt[f"{path}_wire"] = dt[path] - env.servers[0].last_server_ns * 1e-9
+            if i >= 50:
+                for k, v in dt.items():
+                    times[k].append(v)
+        res["local_step"] = pct(times["local"])
+        res["remote_step"] = pct(times["stream"])
+        res["remote_step_queryable"] = pct(times["query"])
+        res["remote_wire_stream"] = pct(times["stream_wire"])
+        res["remote_wire_queryable"] = pct(times["query_wire"])
+        for env in remotes.values():
+            env.close()
         srv = RemoteServer(sess, "rtt", "bench")
         info_t = []
         for i in range(args.steps):
@@ -95,8 +107,9 @@ def main() -> None:
             srv.call("info", wire.KIND["InfoRequest"], {})
             info_t.append(time.perf_counter() - t0)
         res["remote_info_rtt"] = pct(info_t[50:])
-        print(f"step batch {args.envs}: local {res['local_step']}, remote {res['remote_step']}, info get {res['remote_info_rtt']}")
-        remote.close()
+        for k in ("local_step", "remote_step", "remote_step_queryable", "remote_wire_stream", "remote_wire_queryable",
+                  "remote_info_rtt"):
+            print(f"step batch {args.envs}: {k} {res[k]}")
 
         # 2. rollout throughput: a client steps, a subscriber counts
         p, ep2 = start("roll", args.envs, ["--chunk-steps", str(args.chunk_steps)])

@@ -108,9 +108,11 @@ def _actions(rng: np.random.Generator, n: int, a: int) -> np.ndarray:
     return rng.uniform(-0.3, 0.3, size=(n, a)).astype(np.float32)
 
 
-def test_reset_and_step_equal_the_local_env_for_the_same_seed(servers):
+@pytest.mark.parametrize("step_stream", [False, True], ids=["step-queryable", "step-stream"])
+def test_reset_and_step_equal_the_local_env_for_the_same_seed(servers, step_stream):
     (srv,), sess = servers(1, envs=3)
-    remote = RemoteVectorEnv([srv.name], namespace=srv.ns, session=sess)
+    remote = RemoteVectorEnv([srv.name], namespace=srv.ns, session=sess, step_stream=step_stream)
+    assert [s.streams_steps for s in remote.servers] == [step_stream]
     local = VppWalkerVectorEnv(num_envs=3, num_threads=1, info_terms=True, **SPEC)  # the remote default
     assert remote.single_observation_space == local.single_observation_space
     assert remote.single_action_space == local.single_action_space
@@ -142,9 +144,11 @@ def test_two_servers_aggregate_into_one_vector_env(servers):
     remote.close()
 
 
-def test_killed_server_gives_a_clear_error_and_survivors_keep_serving(servers):
+@pytest.mark.parametrize("step_stream", [False, True], ids=["step-queryable", "step-stream"])
+def test_killed_server_gives_a_clear_error_and_survivors_keep_serving(servers, step_stream):
     (a, b), sess = servers(2, envs=2)
-    remote = RemoteVectorEnv([a.name, b.name], namespace=a.ns, session=sess, timeout=2.0)
+    remote = RemoteVectorEnv([a.name, b.name], namespace=a.ns, session=sess, timeout=30.0,
+                             step_stream=step_stream)
     remote.reset(seed=1)
     act = np.zeros((4, remote.act_dim), np.float32)
     remote.step(act)

@@ -19,6 +19,7 @@ Decoding uses ``eclipse-zenoh`` and numpy only (``vppwalker.wire``).
 from __future__ import annotations
 
 import json
+import queue
 import random
 import time
 from dataclasses import dataclass
@@ -103,49 +104,148 @@ def discover(session: zenoh.Session, namespace: str = "default", timeout: float 
         time.sleep(0.05)
 
 
+def _checked(key: str, payload: bytes) -> wire.Message:
+    """A reply's message; an error reply raises ``RemoteError`` with its code."""
+    try:
+        m = wire.decode(payload)
+    except wire.WireError as e:
+        raise RemoteError(f"{key}: undecodable reply: {e}", "malformed") from None
+    if m.kind == wire.KIND["Error"]:
+        code = wire.ERROR_CODE.get(int(m.fields.get("code", 0)), "remote")
+        raise RemoteError(f"{key}: {m.fields.get('message', '')}", code)
+    return m
+
+
 def _reply(replies: Any, key: str, timeout: float) -> wire.Message:
     for reply in replies:
         if reply.ok is None:
             raise ServerGone(f"{key}: {reply.err.payload.to_string()} (server stopped or unreachable?)")
-        try:
-            m = wire.decode(reply.ok.payload.to_bytes())
-        except wire.WireError as e:
-            raise RemoteError(f"{key}: undecodable reply: {e}", "malformed") from None
-        if m.kind == wire.KIND["Error"]:
-            code = wire.ERROR_CODE.get(int(m.fields.get("code", 0)), "remote")
-            raise RemoteError(f"{key}: {m.fields.get('message', '')}", code)
-        return m
+        return _checked(key, reply.ok.payload.to_bytes())
     raise ServerGone(f"{key}: no reply within {timeout:g} s (server stopped, killed or unreachable?)")
+
+
+class _StepStream:
+    """One session's step stream (PROTOCOL.md "Step stream"): requests published on
+    ``stream/<id>/request``, replies received on ``stream/<id>/reply``; one Zenoh message each
+    way instead of a query."""
+
+    #: How often a wait checks that the server still subscribes (a killed server is noticed).
+    POLL = 0.1
+
+    def __init__(self, server: RemoteServer) -> None:
+        base = f"{server.base}/stream/{server.session_id}"
+        self.key = f"{base}/request"
+        self.what = f"{server.base}/step (over the step stream, session {server.session_id})"
+        self._replies: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._sub = server.session.declare_subscriber(f"{base}/reply", lambda s: self._replies.put(s.payload.to_bytes()))
+        self._pub = server.session.declare_publisher(self.key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+        # Subscriptions propagate asynchronously: ping (InfoRequest -> Ack) until answered.
+        deadline, wait = time.monotonic() + server.timeout, 0.005
+        while True:
+            seq = server.next_seq()
+            self.publish(wire.encode(wire.KIND["InfoRequest"], seq, {}))
+            try:
+                m = self.receive(seq, min(deadline, time.monotonic() + wait))
+            except ServerGone:
+                if time.monotonic() >= deadline:
+                    raise
+                wait = min(2 * wait, 0.2)
+                continue
+            if m.kind != wire.KIND["Ack"]:
+                raise RemoteError(f"{self.what}: ping answered with kind {m.kind}", "malformed")
+            return
+
+    def publish(self, payload: bytes) -> None:
+        self._pub.put(payload)
+
+    def _matching(self) -> bool:
+        status: Any = self._pub.matching_status
+        return bool(getattr(status, "matching", status))
+
+    def receive(self, seq: int, deadline: float) -> wire.Message:
+        """The reply to request ``seq`` (replies to older requests are skipped) before
+        ``deadline``; ``ServerGone`` when it passes or the server stops subscribing."""
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise ServerGone(f"{self.what}: no reply before the timeout (server stopped, killed or unreachable?)")
+            try:
+                payload = self._replies.get(timeout=min(left, self.POLL))
+            except queue.Empty:
+                if not self._matching():
+                    raise ServerGone(f"{self.what}: the server no longer subscribes (stopped or killed?)") from None
+                continue
+            if len(payload) >= 16 and int.from_bytes(payload[8:16], "little") < seq:
+                continue
+            return _checked(self.what, payload)
+
+    def close(self) -> None:
+        for z in (self._sub, self._pub):
+            try:
+                z.undeclare()
+            except Exception:  # noqa: BLE001 - the session may be closed already
+                pass
 
 
 class RemoteServer:
     """One server's queryables; ``call`` = one request/reply. Each instance is one session
-    (its own batch) on the server."""
+    (its own batch) on the server.
+
+    ``stream``: step over the server's step stream (PROTOCOL.md "Step stream", about a quarter
+    less latency than the ``step`` queryable). ``None`` (default) = when the server offers it;
+    ``True`` = required; ``False`` = the queryable."""
 
     def __init__(self, session: zenoh.Session, name: str, namespace: str = "default",
-                 timeout: float = 10.0) -> None:
+                 timeout: float = 10.0, stream: bool | None = None) -> None:
         self.session, self.name, self.namespace, self.timeout = session, name, namespace, timeout
         self.base = f"vpp/{namespace}/{name}"
         self.session_id = random.getrandbits(63)
         self._seq = 0
+        #: The server's own time for the last reply (decode to encode, ns; 0 from servers that
+        #: do not send it): a round trip minus this is the wire's share.
+        self.last_server_ns = 0
         self.info: dict[str, Any] = json.loads(self.call("info", wire.KIND["InfoRequest"], {}).fields["info"])
         if self.info.get("protocol") != wire.VERSION:
             raise RemoteError(f"{self.base} speaks protocol {self.info.get('protocol')}, this client {wire.VERSION}", "version")
         self.num_envs: int = int(self.info["num_envs"])
+        offered = bool(self.info.get("step_stream"))
+        if stream and not offered:
+            raise RemoteError(f"{self.base} does not offer the step stream (info.step_stream)", "config")
+        self._stream = _StepStream(self) if offered and stream is not False else None
+
+    @property
+    def streams_steps(self) -> bool:
+        """Whether steps go over the step stream (else the ``step`` queryable)."""
+        return self._stream is not None
+
+    def next_seq(self) -> int:
+        self._seq += 1
+        return self._seq
 
     def send(self, what: str, kind: int, fields: dict[str, Any]) -> Any:
         """Start a request; returns the pending reply handle for ``receive``."""
-        self._seq += 1
-        payload = wire.encode(kind, self._seq, fields)
+        seq = self.next_seq()
+        payload = wire.encode(kind, seq, fields)
+        if what == "step" and self._stream is not None:
+            self._stream.publish(payload)
+            return seq
         return self.session.get(f"{self.base}/{what}", payload=payload, timeout=self.timeout)
 
     def receive(self, what: str, pending: Any) -> wire.Message:
-        return _reply(pending, f"{self.base}/{what}", self.timeout)
+        if isinstance(pending, int) and self._stream is not None:
+            m = self._stream.receive(pending, time.monotonic() + self.timeout)
+        else:
+            m = _reply(pending, f"{self.base}/{what}", self.timeout)
+        self.last_server_ns = int(m.fields.get("server_ns", 0))
+        return m
 
     def call(self, what: str, kind: int, fields: dict[str, Any]) -> wire.Message:
         return self.receive(what, self.send(what, kind, fields))
 
     def close_session(self) -> None:
+        if self._stream is not None:
+            self._stream.close()
+            self._stream = None
         try:
             self.call("reset", wire.KIND["ResetRequest"], {"session": np.uint64(self.session_id), "close": np.uint8(1)})
         except RemoteError:
@@ -153,11 +253,11 @@ class RemoteServer:
 
 
 def _servers(session: zenoh.Session, servers: Sequence[str] | None, namespace: str, timeout: float,
-             expect: int | None) -> list[RemoteServer]:
+             expect: int | None, stream: bool | None = None) -> list[RemoteServer]:
     names = list(servers) if servers else discover(session, namespace, timeout=timeout, expect=expect)
     if not names:
         raise ServerGone(f"no vpp-bridge server alive in namespace {namespace!r}")
-    return [RemoteServer(session, n, namespace, timeout) for n in names]
+    return [RemoteServer(session, n, namespace, timeout, stream) for n in names]
 
 
 _F32 = np.dtype(np.float32)
@@ -169,17 +269,19 @@ class RemoteVectorEnv(VectorEnv):
     ``servers``: names (default: every server discovered in ``namespace``; ``expect`` waits for
     that many). ``endpoints``: where to connect (default ``tcp/127.0.0.1:7447``); or pass an
     open ``session``. The servers' spaces must agree. Steps go to all servers at once; a server
-    that does not answer within ``timeout`` raises ``ServerGone`` naming it.
+    that does not answer within ``timeout`` raises ``ServerGone`` naming it. ``step_stream``:
+    step over each server's step stream (``None``: where offered; see ``RemoteServer``).
     """
 
     def __init__(self, servers: Sequence[str] | None = None, *, namespace: str = "default",
                  endpoints: Sequence[str] | str = (DEFAULT_ENDPOINT,), session: zenoh.Session | None = None,
                  config: zenoh.Config | None = None, autoreset_mode: AutoresetMode = AutoresetMode.NEXT_STEP,
-                 timeout: float = 10.0, expect: int | None = None, info_terms: bool = True) -> None:
+                 timeout: float = 10.0, expect: int | None = None, info_terms: bool = True,
+                 step_stream: bool | None = None) -> None:
         self._own = session is None
         self.session = session if session is not None else connect(endpoints, config)
         try:
-            self.servers = _servers(self.session, servers, namespace, timeout, expect)
+            self.servers = _servers(self.session, servers, namespace, timeout, expect, step_stream)
         except BaseException:
             self.close_extras()
             raise
@@ -373,7 +475,7 @@ class RemoteEvaluator:
                  timeout: float = 120.0, expect: int | None = None) -> None:
         self._own = session is None
         self.session = session if session is not None else connect(endpoints)
-        self.servers = _servers(self.session, servers, namespace, timeout, expect)
+        self.servers = _servers(self.session, servers, namespace, timeout, expect, stream=False)
         info = self.servers[0].info
         self.param_names: list[str] = list(info["reflex_params"])
         self.defaults = np.array(info["reflex_defaults"], dtype=np.float64)
