@@ -11,9 +11,15 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -- -D warnings
 echo "== cargo test (release-optimised test profile)"
 cargo test --workspace --release
-echo "== release binaries vpp and vpp-bridge (used by py-gym/tests/test_reproduce.py, test_remote.py)"
-cargo build --release -p env-core --bins
-cargo build --release -p zenoh-bridge
+# cargo test has just built the release binaries vpp and vpp-bridge (their integration tests
+# run them); a separate `cargo build -p ...` would rebuild the dependencies with another feature
+# set for minutes. py-gym/tests/test_reproduce.py and test_remote.py use these.
+for bin in vpp vpp-bridge; do
+    if [ ! -x "target/release/$bin" ]; then
+        echo "target/release/$bin missing after cargo test --workspace --release" >&2
+        exit 1
+    fi
+done
 
 echo "== python env + maturin develop --release"
 PY=$(bash scripts/python-env.sh | tail -1)
