@@ -23,3 +23,10 @@ def test_stubtest_core_module_matches_its_stub():
 
 def test_package_is_typed():
     assert (PKG / "py.typed").is_file() and (PKG / "_core.pyi").is_file()
+
+
+def test_the_whole_package_type_checks():
+    # Users get py.typed: what they import must type-check (numpy, matplotlib, gymnasium, zenoh
+    # and SB3 ship their own types).
+    r = run("mypy", "--config-file", str(PKG.parents[1] / "pyproject.toml"), str(PKG))
+    assert r.returncode == 0, r.stdout + r.stderr

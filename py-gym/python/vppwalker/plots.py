@@ -16,7 +16,7 @@ import csv
 import json
 import os
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Sequence, cast
 
 import matplotlib
 
@@ -77,7 +77,7 @@ def ip_plot(traj: Trajectory, ax: Axes | None = None, every: int = 10, scale: fl
     gravity-aligned frame (x forward, z up, metres), over the window :meth:`Trajectory.metrics`
     uses. Every ``every``-th sample is drawn; a vector of one body weight is ``scale`` metres
     long. The IP (estimator A) is marked and R² is in the title."""
-    fig = ax.figure if ax is not None else plt.figure(figsize=(4.8, 6.0))
+    fig = cast(Figure, ax.figure) if ax is not None else plt.figure(figsize=(4.8, 6.0))
     ax = ax if ax is not None else fig.add_subplot(1, 1, 1)
     x, z, fx, fz = _single_support(traj, _analysis_window(traj))
     bw = _body_weight(traj)
@@ -268,7 +268,7 @@ def animate(traj: Trajectory, path: "str | os.PathLike[str]", fps: int = 30, sec
     dpi = 100
     fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
-    frames = []
+    frames: list[Any] = []  # RGB uint8 arrays, one per frame
     for i in idx:
         ax.clear()
         pts = skeleton(traj, int(i), body)
@@ -298,7 +298,8 @@ def animate(traj: Trajectory, path: "str | os.PathLike[str]", fps: int = 30, sec
             ax.plot([cop[0], tip[0]], [cop[1], tip[1]], color=_GRF_C, lw=1.8)
         ax.text(0.02, 0.95, f"t = {traj.time[i]:.2f} s", transform=ax.transAxes, fontsize=9)
         fig.canvas.draw()
-        frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        # The Agg canvas (this module selects the Agg backend) has the RGBA buffer.
+        frames.append(np.asarray(cast(Any, fig.canvas).buffer_rgba())[..., :3].copy())
     plt.close(fig)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -320,7 +320,7 @@ class RemoteVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        if isinstance(seed, (list, tuple)):
+        if isinstance(seed, Sequence):
             if len(seed) != self.num_envs:
                 raise RemoteError(f"{len(seed)} seeds given for {self.num_envs} envs", "config")
             super().reset(seed=None)
@@ -396,13 +396,13 @@ class RemoteVectorEnv(VectorEnv):
             s.close_session()
         if self._own and getattr(self, "session", None) is not None:
             self.session.close()
-            self.session = None
+            self._own = False  # closed: a second close does nothing
 
 
 try:
     from stable_baselines3.common.vec_env import VecEnv as _SB3VecEnv
 except ImportError:  # SB3 is optional
-    _SB3VecEnv = None
+    _SB3VecEnv = None  # type: ignore[misc,assignment]
 
 
 if _SB3VecEnv is not None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Mapping, cast
 
 import numpy as np
 
@@ -77,6 +77,7 @@ def simulate(params: "_params.ParamsLike | None" = None, seconds: float = 20.0, 
     tj = json.dumps(terrain) if isinstance(terrain, (str, Mapping)) else None
     if tj is None:
         raise ConfigError(f"terrain = {terrain!r} must be 'flat' or a dict")
-    arrays, summary = _core.simulate(pj, float(seconds), tj, float(record_interval))
-    events = arrays.pop("events")
+    raw, summary = _core.simulate(pj, float(seconds), tj, float(record_interval))
+    events = cast("list[tuple[float, int, bool]]", raw.pop("events"))
+    arrays = {k: cast(np.ndarray, v) for k, v in raw.items()}
     return Trajectory(arrays=arrays, summary=json.loads(summary), events=events)

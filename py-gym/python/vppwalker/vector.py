@@ -103,7 +103,7 @@ class VppWalkerVectorEnv(VectorEnv):
         self._seeded = False
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        if isinstance(seed, (list, tuple)):
+        if isinstance(seed, Sequence):
             if len(seed) != self.num_envs:
                 raise ConfigError(f"{len(seed)} seeds given for {self.num_envs} envs")
             super().reset(seed=None)

@@ -36,7 +36,7 @@ KIND_NAME = {v: k for k, v in KIND.items()}
 ERROR_CODE = {1: "malformed", 2: "version", 3: "wrong_kind", 4: "bad_request", 5: "env",
               6: "no_session", 7: "internal"}
 
-_DTYPES = {1: np.dtype("<f4"), 2: np.dtype("<f8"), 3: np.dtype("u1"), 4: np.dtype("<u4"),
+_DTYPES: dict[int, np.dtype[Any]] = {1: np.dtype("<f4"), 2: np.dtype("<f8"), 3: np.dtype("u1"), 4: np.dtype("<u4"),
            5: np.dtype("<u8"), 6: np.dtype("<i8")}
 _CODES = {np.dtype(np.float32): 1, np.dtype(np.float64): 2, np.dtype(np.uint8): 3,
           np.dtype(np.bool_): 3, np.dtype(np.uint32): 4, np.dtype(np.uint64): 5,
