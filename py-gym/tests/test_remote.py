@@ -111,9 +111,9 @@ def _actions(rng: np.random.Generator, n: int, a: int) -> np.ndarray:
 @pytest.mark.parametrize("step_stream", [False, True], ids=["step-queryable", "step-stream"])
 def test_reset_and_step_equal_the_local_env_for_the_same_seed(servers, step_stream):
     (srv,), sess = servers(1, envs=3)
-    remote = RemoteVectorEnv([srv.name], namespace=srv.ns, session=sess, step_stream=step_stream)
+    remote = RemoteVectorEnv([srv.name], namespace=srv.ns, session=sess, step_stream=step_stream, info_terms=True)
     assert [s.streams_steps for s in remote.servers] == [step_stream]
-    local = VppWalkerVectorEnv(num_envs=3, num_threads=1, info_terms=True, **SPEC)  # the remote default
+    local = VppWalkerVectorEnv(num_envs=3, num_threads=1, info_terms=True, **SPEC)
     assert remote.single_observation_space == local.single_observation_space
     assert remote.single_action_space == local.single_action_space
     ro, _ = remote.reset(seed=11)
@@ -140,7 +140,9 @@ def test_two_servers_aggregate_into_one_vector_env(servers):
     np.testing.assert_array_equal(remote.reset(seed=5)[0], local.reset(seed=5)[0])
     a = np.zeros((4, remote.act_dim), np.float32)
     for _i in range(5):
-        np.testing.assert_array_equal(remote.step(a)[0], local.step(a)[0])
+        r, l_ = remote.step(a), local.step(a)
+        np.testing.assert_array_equal(r[0], l_[0])
+        assert r[4].keys() == l_[4].keys()  # lean infos by default on both
     remote.close()
 
 

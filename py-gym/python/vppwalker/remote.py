@@ -271,12 +271,14 @@ class RemoteVectorEnv(VectorEnv):
     open ``session``. The servers' spaces must agree. Steps go to all servers at once; a server
     that does not answer within ``timeout`` raises ``ServerGone`` naming it. ``step_stream``:
     step over each server's step stream (``None``: where offered; see ``RemoteServer``).
+    ``info_terms``: put the per-term rewards in ``info["reward_terms"]`` every step (off by
+    default, as in ``VppWalkerVectorEnv``; ``last["terms"]`` has them either way).
     """
 
     def __init__(self, servers: Sequence[str] | None = None, *, namespace: str = "default",
                  endpoints: Sequence[str] | str = (DEFAULT_ENDPOINT,), session: zenoh.Session | None = None,
                  config: zenoh.Config | None = None, autoreset_mode: AutoresetMode = AutoresetMode.NEXT_STEP,
-                 timeout: float = 10.0, expect: int | None = None, info_terms: bool = True,
+                 timeout: float = 10.0, expect: int | None = None, info_terms: bool = False,
                  step_stream: bool | None = None) -> None:
         self._own = session is None
         self.session = session if session is not None else connect(endpoints, config)
