@@ -23,9 +23,8 @@ use clap::Parser;
 use env_core::env::{AutoresetMode, EnvSpec};
 use vpp_bridge::client::{discover, open_client, RemoteBatchEnv, Server};
 use vpp_bridge::codec::Kind;
-use vpp_bridge::config::SessionOptions;
 use vpp_bridge::keys::ServerKeys;
-use vpp_bridge::server::{serve, ServerOptions};
+use vpp_bridge::server::{spawn, ServerOptions};
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
@@ -93,16 +92,6 @@ impl Tally {
 fn main() {
     let args = Args::parse();
     let endpoint = format!("tcp/127.0.0.1:{}", args.port);
-    let server_session = zenoh::open(
-        SessionOptions {
-            listen: vec![endpoint.clone()],
-            ..Default::default()
-        }
-        .build()
-        .unwrap(),
-    )
-    .wait()
-    .unwrap();
     let opts = ServerOptions {
         namespace: "bench".into(),
         name: "s0".into(),
@@ -113,8 +102,7 @@ fn main() {
         max_sessions: 4,
         step_workers: 1,
     };
-    let s = server_session.clone();
-    std::thread::spawn(move || serve(&s, opts));
+    let (server_session, _server) = spawn(vec![endpoint.clone()], opts).unwrap();
     let client = open_client(vec![endpoint]).unwrap();
     discover(&client, "bench", 1, Duration::from_secs(10)).unwrap();
 

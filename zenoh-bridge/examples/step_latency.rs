@@ -30,8 +30,7 @@ use clap::Parser;
 use env_core::env::{AutoresetMode, BatchEnv, EnvSpec};
 use vpp_bridge::client::{discover, open_client, RemoteBatchEnv, Server, StepPath};
 use vpp_bridge::codec::{Data, Kind, Message};
-use vpp_bridge::config::SessionOptions;
-use vpp_bridge::server::{serve, ServerOptions};
+use vpp_bridge::server::{spawn, ServerOptions};
 use zenoh::qos::CongestionControl;
 use zenoh::query::ConsolidationMode;
 use zenoh::Wait;
@@ -123,16 +122,6 @@ fn main() {
     let args = Args::parse();
     let load_before = loadavg();
     let endpoint = format!("tcp/127.0.0.1:{}", args.port);
-    let server_session = zenoh::open(
-        SessionOptions {
-            listen: vec![endpoint.clone()],
-            ..Default::default()
-        }
-        .build()
-        .unwrap(),
-    )
-    .wait()
-    .unwrap();
     let spec = EnvSpec::default().validate().unwrap();
     let opts = ServerOptions {
         namespace: "bench".into(),
@@ -144,8 +133,7 @@ fn main() {
         max_sessions: 4,
         step_workers: 1,
     };
-    let s = server_session.clone();
-    std::thread::spawn(move || serve(&s, opts));
+    let (server_session, _server) = spawn(vec![endpoint.clone()], opts).unwrap();
 
     let client = open_client(vec![endpoint]).unwrap();
     discover(&client, "bench", 1, Duration::from_secs(10)).unwrap();

@@ -213,6 +213,29 @@ impl From<env_core::env::SpecError> for Failure {
 
 type Handler = fn(&Shared, &Message) -> Result<Message, Failure>;
 
+/// A server inside this process (examples, benchmarks, embedding): opens a session listening
+/// on `listen` with the bridge's loopback defaults ([`crate::config::SessionOptions`]) and runs
+/// [`serve`] on it in a thread. Returns the session, for more declarations beside the server's.
+///
+/// # Errors
+/// [`BridgeError::Config`] for a bad endpoint, [`BridgeError::Zenoh`] when the session cannot
+/// open.
+pub fn spawn(
+    listen: Vec<String>,
+    opts: ServerOptions,
+) -> Result<(Session, std::thread::JoinHandle<Result<(), BridgeError>>), BridgeError> {
+    let config = crate::config::SessionOptions {
+        listen,
+        ..Default::default()
+    }
+    .build()?;
+    let session = zenoh::open(config)
+        .wait()
+        .map_err(|e| BridgeError::Zenoh(e.to_string()))?;
+    let s = session.clone();
+    Ok((session, std::thread::spawn(move || serve(&s, opts))))
+}
+
 /// Runs a server on `session` until the session closes. Blocks.
 pub fn serve(session: &Session, opts: ServerOptions) -> Result<(), BridgeError> {
     let keys = ServerKeys::new(&opts.namespace, &opts.name)?;
