@@ -231,13 +231,25 @@ fn an_eval_without_servers_is_an_error_not_a_hang() {
     assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
 }
 
+/// Server `s0` of `namespace` with `envs` walkers per session on `port`, up and discovered,
+/// and a client session with its request timeout.
+fn one_server(
+    namespace: &str,
+    port: u16,
+    envs: usize,
+    timeout: Duration,
+) -> (Serve, Session, Server) {
+    let serve = serve(namespace, "s0", port, envs);
+    let session = client(&[port]);
+    discover(&session, namespace, 1, Duration::from_secs(10)).expect("server up");
+    let server = Server::new(&session, namespace, "s0", timeout).expect("names");
+    (serve, session, server)
+}
+
 #[test]
 fn a_remote_batch_steps_like_a_local_one_over_both_step_paths() {
     let envs = 4;
-    let _s = serve("env", "s0", 17566, envs);
-    let session = client(&[17566]);
-    discover(&session, "env", 1, Duration::from_secs(10)).expect("server up");
-    let server = Server::new(&session, "env", "s0", Duration::from_secs(10)).expect("names");
+    let (_s, _session, server) = one_server("env", 17566, envs, Duration::from_secs(10));
     let mut remotes = [StepPath::Query, StepPath::Stream, StepPath::Auto]
         .map(|path| RemoteBatchEnv::connect_with(server.clone(), path).expect("info"));
     let mut local = BatchEnv::new(
@@ -319,10 +331,7 @@ fn error_code(m: &Message) -> Option<ErrorCode> {
 #[test]
 fn the_step_stream_answers_bad_messages_with_errors_and_keeps_serving() {
     let envs = 2;
-    let _s = serve("bad", "s0", 17567, envs);
-    let session = client(&[17567]);
-    discover(&session, "bad", 1, Duration::from_secs(10)).expect("server up");
-    let server = Server::new(&session, "bad", "s0", Duration::from_secs(10)).expect("names");
+    let (_s, session, server) = one_server("bad", 17567, envs, Duration::from_secs(10));
     let keys = server.keys.clone();
     let mut env = RemoteBatchEnv::connect_with(server, StepPath::Stream).expect("stream");
     env.reset(AutoresetMode::NextStep, Some(1)).expect("reset");
@@ -404,10 +413,7 @@ fn the_step_stream_answers_bad_messages_with_errors_and_keeps_serving() {
 
 #[test]
 fn a_server_killed_mid_stream_is_an_error_at_once_not_a_hang() {
-    let mut s = serve("gone", "s0", 17568, 2);
-    let session = client(&[17568]);
-    discover(&session, "gone", 1, Duration::from_secs(10)).expect("server up");
-    let server = Server::new(&session, "gone", "s0", Duration::from_secs(30)).expect("names");
+    let (mut s, _session, server) = one_server("gone", 17568, 2, Duration::from_secs(30));
     let mut env = RemoteBatchEnv::connect_with(server, StepPath::Stream).expect("stream");
     env.reset(AutoresetMode::NextStep, Some(1)).expect("reset");
     let actions = vec![0.0; env.num_envs() * env.act_dim()];
