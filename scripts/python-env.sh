@@ -36,7 +36,7 @@ need imageio_ffmpeg || pkgs+=("imageio-ffmpeg")
 # (the module has no __version__; ask the installed distribution)
 "$PY" -c "import sys, importlib.metadata as m; sys.exit(not m.version('eclipse-zenoh').startswith('1.10.'))" 2>/dev/null || pkgs+=("eclipse-zenoh==1.10.*")
 if [ -z "${VPP_LEAN:-}" ]; then
-    # SB3 pulls torch; PyPI has only the CUDA build (stack-notes §6): ~2 min, 5.5 GB.
+    # SB3 pulls torch; PyPI has only the CUDA build (no CPU-only torch on PyPI): ~2 min, 5.5 GB.
     need stable_baselines3 || pkgs+=("stable-baselines3==2.9.*" "tensorboard")
 fi
 if [ ${#pkgs[@]} -gt 0 ]; then

@@ -1,5 +1,5 @@
 //! Evaluation budgets of the built-in CMA-ES over 30 seeds, against the reference numbers of
-//! metrics-spec §7.4 (steps 3 and 5). A statistical check, too slow and too noisy for CI.
+//! docs/metrics.md §7.4 (steps 3 and 5). A statistical check, too slow and too noisy for CI.
 //!
 //! Typical usage:
 //!

@@ -32,7 +32,7 @@ fn main() {
     };
     let a = run(SimOptions {
         record_interval: Some(1e-3),
-        ..SimOptions::default()
+        ..SimOptions::fine()
     });
     let scheme = if substeps == 0 {
         Scheme::SemiImplicitEuler

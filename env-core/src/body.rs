@@ -1,7 +1,7 @@
 //! Planar multibody skeleton: (q, q̇) → point kinematics, Jacobians, mass matrix, gravity and
 //! velocity-product forces.
 //!
-//! Spec §1 (model-spec.md). The tree is rooted at the left ball (planar joint x, y, γ_F) and runs
+//! docs/model.md §1. The tree is rooted at the left ball (planar joint x, y, γ_F) and runs
 //! left foot → shank → thigh-low → (sheet) → thigh-high → HAT → right thigh-high → (sheet) →
 //! thigh-low → shank → foot. Generalised coordinates are the joint angles of §1.4 themselves, so
 //! a joint torque is directly the generalised force on its coordinate.
@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::{BodyParams, GRAVITY};
 
-/// Number of generalised coordinates (3 root + 6 revolute + 2 prismatic sheets, spec §1.1).
+/// Number of generalised coordinates (3 root + 6 revolute + 2 prismatic sheets, docs/model.md §1.1).
 pub const NQ: usize = 11;
 /// A generalised vector (coordinates, velocities, forces).
 pub type VecQ = SVector<f64, NQ>;
@@ -91,7 +91,7 @@ impl Leg {
     }
 }
 
-/// Absolute segment directions (spec §1.4), each a fixed ±1 combination of coordinates.
+/// Absolute segment directions (docs/model.md §1.4), each a fixed ±1 combination of coordinates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(usize)]
 enum Angle {
@@ -106,7 +106,7 @@ enum Angle {
 
 const N_ANGLES: usize = 7;
 
-/// γ_k = γ_{k-1} + sign·q[coord]; the chain of spec §1.5.
+/// γ_k = γ_{k-1} + sign·q[coord]; the chain of docs/model.md §1.5.
 const ANGLE_CHAIN: [(usize, f64); N_ANGLES] = [
     (coord::FOOT_L, 1.0),   // γ_F,L
     (coord::ANKLE_L, 1.0),  // γ_S = γ_F + φ_a
@@ -166,7 +166,7 @@ pub const N_BODIES: usize = 9;
 
 impl Point {
     /// Contact points in the order of every per-contact array: left heel, left ball, right heel,
-    /// right ball (spec §2).
+    /// right ball (docs/model.md §2).
     pub const CONTACTS: [Point; 4] = [Point::HeelL, Point::BallL, Point::HeelR, Point::BallR];
 }
 
@@ -205,7 +205,7 @@ pub struct Skeleton {
 }
 
 impl Skeleton {
-    /// Build the point chains and inertias of spec §1.2-§1.5.
+    /// Build the point chains and inertias of docs/model.md §1.2-§1.5.
     pub fn new(p: &BodyParams) -> Self {
         let t = |angle, length| Term {
             angle,
@@ -492,7 +492,7 @@ impl Kinematics {
     pub fn jac(&self, p: Point) -> &PointJacobian {
         &self.jac[p as usize]
     }
-    /// Trunk pitch θ = π/2 − γ_H (rad, forward lean positive, spec §1.4) and its rate.
+    /// Trunk pitch θ = π/2 − γ_H (rad, forward lean positive, docs/model.md §1.4) and its rate.
     pub fn trunk_pitch(&self) -> (f64, f64) {
         let h = Angle::Hat as usize;
         (
@@ -503,7 +503,7 @@ impl Kinematics {
 }
 
 /// Generalised coordinates of the initial posture, and velocities of a whole-body translation
-/// at the initial speed (spec §7.1).
+/// at the initial speed (docs/model.md §7.1).
 pub fn initial_coordinates(init: &crate::params::InitialConditions) -> (VecQ, VecQ) {
     let mut q = VecQ::zeros();
     let [a, k, h] = init.left;
@@ -531,9 +531,9 @@ mod tests {
         (sk, kin)
     }
 
-    /// Spec §1.5 "Check: initial posture".
+    /// docs/model.md §1.5 "Check: initial posture".
     #[test]
-    fn initial_posture_matches_spec_check_values() {
+    fn initial_posture_matches_the_check_values() {
         let (_, kin) = setup();
         let expect = [
             (Point::KneeL, -0.1164, 0.4981),
@@ -568,7 +568,7 @@ mod tests {
     }
 
     #[test]
-    fn total_mass_is_80_kg_and_thigh_split_matches_spec() {
+    fn total_mass_is_80_kg_and_thigh_split_matches_the_check_values() {
         let sk = Skeleton::new(&BodyParams::default());
         assert!((sk.total_mass - 80.0).abs() < 1e-12);
         assert!((sk.mass.iter().sum::<f64>() - 80.0).abs() < 1e-12);

@@ -1,7 +1,7 @@
 //! Ground contact: (point position, velocity, friction state, terrain) → contact force; and the
 //! stick/slide friction state machine updated between integration steps.
 //!
-//! Spec §2 (model-spec.md). The vertical force is a nonlinear spring-damper that only pushes;
+//! docs/model.md §2. The vertical force is a nonlinear spring-damper that only pushes;
 //! the horizontal force is a stiction spring anchored where the point stuck, or Coulomb sliding.
 //! The friction mode and anchor are discrete states: they change only at step boundaries
 //! ([`ContactPoint::update`]), never inside the stages of a Runge-Kutta step.
@@ -14,7 +14,7 @@ use crate::params::GroundParams;
 /// Ground height profile under the walker.
 ///
 /// A step-down is a vertical edge at `edge_x`: the ground is at 0 before it and at `−drop`
-/// beyond it (metrics-spec §6). The vertical face of the edge exerts no force.
+/// beyond it (docs/metrics.md §6). The vertical face of the edge exerts no force.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Ground {
     /// Position of the edge (m); `None` is flat ground.
@@ -39,7 +39,7 @@ impl Ground {
     }
 }
 
-/// Friction mode of one contact point (spec §2.2, item 3).
+/// Friction mode of one contact point (docs/model.md §2.2, item 3).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Friction {
     /// Held by the stiction spring at `anchor`.
@@ -51,11 +51,12 @@ pub enum Friction {
 
 /// How the stick/slide transitions are triggered.
 ///
-/// The spec words both transitions as rising-edge events of their conditions (§2.2): with `Edge`,
+/// The model's description words both transitions as rising-edge events of their conditions
+/// (docs/model.md §2.2): with `Edge`,
 /// a point that starts sliding while already slower than `v_limit` keeps sliding until it has
 /// once been faster. `Level` tests the plain condition at every step. Measured here (20 s, window
-/// 10-20 s, 20 µs): `Level` walks 1.370 m/s, 0.767 m steps, 1.164 s strides, which is the spec's
-/// own prototype gait (§13) and the paper's default gait (1.36 m/s, 0.77 m); `Edge` walks
+/// 10-20 s, 20 µs): `Level` walks 1.370 m/s, 0.767 m steps, 1.164 s strides, which is the
+/// decoding's prototype gait (docs/model.md §8.5) and the paper's default gait (1.36 m/s, 0.77 m); `Edge` walks
 /// 1.312 m/s, 0.770 m, 1.207 s. Which one the authors' variable-step solver realises is
 /// UNVERIFIED; `Level` is the default because it reproduces the documented gait.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -94,7 +95,7 @@ pub enum ContactEvent {
     Liftoff,
 }
 
-/// Vertical ground force `F_y = k·δ·max(0, 1 − ẏ/v_max)` for penetration δ ≥ 0 (spec §2.2 item 2).
+/// Vertical ground force `F_y = k·δ·max(0, 1 − ẏ/v_max)` for penetration δ ≥ 0 (docs/model.md §2.2 item 2).
 pub fn vertical_force(g: &GroundParams, penetration: f64, vy: f64) -> f64 {
     if penetration <= 0.0 {
         return 0.0;
@@ -120,7 +121,7 @@ pub fn slide_force(g: &GroundParams, vx: f64, fy: f64) -> f64 {
 }
 
 impl ContactPoint {
-    /// Ground force on this point at world position `p` and velocity `v` (spec §2.2 items 2-4).
+    /// Ground force on this point at world position `p` and velocity `v` (docs/model.md §2.2 items 2-4).
     /// The vertical force follows the geometry continuously; the horizontal force exists only
     /// while the discrete contact flag is set.
     pub fn force(
@@ -142,8 +143,8 @@ impl ContactPoint {
     }
 
     /// Discrete update between integration steps: contact flag, touchdown reset, stick/slide
-    /// transitions (spec §2.2 item 3). At touchdown the point enters stick with the anchor at
-    /// the touchdown x, then the stick→slide test runs normally (the spec's "Rust equivalent").
+    /// transitions (docs/model.md §2.2 item 3). At touchdown the point enters stick with the anchor at
+    /// the touchdown x, then the stick→slide test runs normally (docs/model.md §2.2).
     pub fn update(
         &mut self,
         g: &GroundParams,

@@ -5,7 +5,7 @@
 //! (`py-gym`) and the network bridge (`zenoh-bridge`) are layers above this crate; it knows
 //! nothing of either.
 //!
-//! The pipeline follows `shared/docs/design.md`: [`params`] (immutable) <- `body`, `contact`,
+//! The layers: [`params`] (immutable) <- `body`, `contact`,
 //! `muscle`, `reflex` <- `sim` <- `metrics`, `env` (the RL environment), `optimize`.
 
 pub mod body;
@@ -22,3 +22,8 @@ pub mod sim;
 pub use error::ModelError;
 pub use params::Model;
 pub use sim::{GaitSummary, SimOptions, Status, Trajectory, Walker};
+
+/// The README's Rust examples, compiled and run as doctests so that they cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../../README.md")]
+struct ReadmeDoctests;

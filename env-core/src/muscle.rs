@@ -1,12 +1,12 @@
-//! Muscle-tendon units: joint angles → MTU lengths and lever arms (spec §4); (activation, fibre
-//! length, MTU length) → tendon force and fibre velocity (spec §5); forces → joint torques.
+//! Muscle-tendon units: joint angles → MTU lengths and lever arms (docs/model.md §4); (activation, fibre
+//! length, MTU length) → tendon force and fibre velocity (docs/model.md §5); forces → joint torques.
 //!
 //! All functions are pure. The force balance is the one the Simulink implements, with the
-//! parallel element inside the force-velocity denominator (spec §5.3, §11.1 #6).
+//! parallel element inside the force-velocity denominator (docs/model.md §5.3, §10 #6).
 
 use crate::params::{ConstantLever, MtuParams, Muscle, MuscleParams, VariableLever};
 
-/// Lever arm of a variable-lever attachment, `r0·cos(φ − φ_max)` (spec §4.1).
+/// Lever arm of a variable-lever attachment, `r0·cos(φ − φ_max)` (docs/model.md §4.1).
 pub fn variable_lever(a: &VariableLever, phi: f64) -> f64 {
     a.r0 * (phi - a.phi_max).cos()
 }
@@ -34,7 +34,7 @@ pub struct LegGeometry {
     pub hip_levers: [f64; 3],
 }
 
-/// MTU lengths and levers of one leg (spec §4.2).
+/// MTU lengths and levers of one leg (docs/model.md §4.2).
 pub fn leg_geometry(p: &MuscleParams, [ankle, knee, hip]: [f64; 3]) -> LegGeometry {
     let a = &p.attachments;
     let l0 = |m: Muscle| p.of(m).l_opt + p.of(m).l_slack;
@@ -66,7 +66,7 @@ pub fn leg_geometry(p: &MuscleParams, [ankle, knee, hip]: [f64; 3]) -> LegGeomet
     }
 }
 
-/// Muscle joint torques (ankle, knee, hip) from MTU forces; extension positive (spec §4.3).
+/// Muscle joint torques (ankle, knee, hip) from MTU forces; extension positive (docs/model.md §4.3).
 pub fn joint_torques(g: &LegGeometry, f: &[f64; 7]) -> [f64; 3] {
     use Muscle::*;
     let [r_sol, r_ta, r_gas_a] = g.ankle_levers;
@@ -79,7 +79,7 @@ pub fn joint_torques(g: &LegGeometry, f: &[f64; 7]) -> [f64; 3] {
     ]
 }
 
-/// Normalised tendon force `f_se = (ε/ε_ref)²` for ε > 0 (spec §5.3).
+/// Normalised tendon force `f_se = (ε/ε_ref)²` for ε > 0 (docs/model.md §5.3).
 pub fn tendon_force(p: &MuscleParams, m: &MtuParams, l_se: f64) -> f64 {
     let eps = l_se / m.l_slack - 1.0;
     if eps > 0.0 {
@@ -124,7 +124,7 @@ pub fn force_velocity(p: &MuscleParams, v: f64) -> f64 {
 }
 
 /// Inverse force-velocity relation ṽ(f_v) of the Simulink, with its linear eccentric
-/// continuation beyond f_v = N (spec §5.3).
+/// continuation beyond f_v = N (docs/model.md §5.3).
 pub fn inverse_force_velocity(p: &MuscleParams, fv: f64) -> f64 {
     let (n, k) = (p.eccentric_n, p.curvature_k);
     if fv <= 1.0 {
@@ -137,7 +137,7 @@ pub fn inverse_force_velocity(p: &MuscleParams, fv: f64) -> f64 {
     }
 }
 
-/// Tendon force (N) and fibre velocity dl_ce/dt (m/s) of one MTU (spec §5.3).
+/// Tendon force (N) and fibre velocity dl_ce/dt (m/s) of one MTU (docs/model.md §5.3).
 pub fn contraction(
     p: &MuscleParams,
     m: &MtuParams,
@@ -162,9 +162,9 @@ mod tests {
         x.to_radians()
     }
 
-    /// Spec §4.5 check values: MTU lengths and l_ce0/l_opt at the initial posture.
+    /// docs/model.md §4.5 check values: MTU lengths and l_ce0/l_opt at the initial posture.
     #[test]
-    fn mtu_lengths_and_levers_match_spec_check_values() {
+    fn mtu_lengths_and_levers_match_the_check_values() {
         let p = MuscleParams::default();
         let left = leg_geometry(&p, [deg(85.0), deg(175.0), deg(175.0)]);
         let right = leg_geometry(&p, [deg(90.0), deg(175.0), deg(140.0)]);
@@ -215,9 +215,9 @@ mod tests {
         }
     }
 
-    /// Spec §10.5: which way each muscle turns its joints.
+    /// docs/model.md §7.3: which way each muscle turns its joints.
     #[test]
-    fn muscle_torque_signs_match_spec() {
+    fn muscle_torque_signs_match_the_sign_conventions() {
         let p = MuscleParams::default();
         let g = leg_geometry(&p, [deg(90.0), deg(160.0), deg(170.0)]);
         let torque = |m: Muscle| {

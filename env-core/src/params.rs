@@ -1,6 +1,6 @@
-//! Model parameters: immutable, serde-loadable, with the spec's "default" column as `Default`.
+//! Model parameters: immutable, serde-loadable, with the authors' Simulink values as `Default`.
 //!
-//! Everything here is a constant of the model (spec `shared/docs/model-spec.md` §1-§7); nothing
+//! Everything here is a constant of the model (docs/model.md §1-§7); nothing
 //! here changes while a walker runs. Derived coefficients (thigh split, sheet stiffness, ...) are
 //! methods, not stored fields, so a parameter file cannot hold inconsistent copies of them.
 //!
@@ -10,36 +10,36 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ModelError;
 
-/// Gravitational acceleration used throughout GH2010 (spec §1.1, `g = 9.81`).
+/// Gravitational acceleration used throughout GH2010 (docs/model.md §1.1, `g = 9.81`).
 pub const GRAVITY: f64 = 9.81;
 
-/// The complete, immutable parameter set of one walker (spec §1-§7).
+/// The complete, immutable parameter set of one walker (docs/model.md §1-§7).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Model {
-    /// Segment lengths, masses, inertias and the thigh pressure sheet (spec §1).
+    /// Segment lengths, masses, inertias and the thigh pressure sheet (docs/model.md §1).
     pub body: BodyParams,
-    /// Heel/ball ground contact (spec §2).
+    /// Heel/ball ground contact (docs/model.md §2).
     pub ground: GroundParams,
-    /// Joint soft limits and the fall ranges (spec §3).
+    /// Joint soft limits and the fall ranges (docs/model.md §3).
     pub limits: JointLimitParams,
-    /// Muscle-tendon units: geometry and Hill-type dynamics (spec §4-§5).
+    /// Muscle-tendon units: geometry and Hill-type dynamics (docs/model.md §4-§5).
     pub muscles: MuscleParams,
-    /// The reflex controller: the 27 tunable values plus its fixed structure (spec §6).
+    /// The reflex controller: the 27 tunable values plus its fixed structure (docs/model.md §6).
     pub reflex: ReflexParams,
-    /// Neural delays, the thigh-load filter and other fixed controller structure (spec §6.1-§6.3).
+    /// Neural delays, the thigh-load filter and other fixed controller structure (docs/model.md §6.1-§6.3).
     pub controller: ControllerStructure,
-    /// Initial posture and speed (spec §7.1).
+    /// Initial posture and speed (docs/model.md §7.1).
     pub initial: InitialConditions,
 }
 
 impl Model {
-    /// The spec's "default" column (the authors' Simulink values).
+    /// The default parameter set: the authors' Simulink values (docs/model.md).
     pub fn gh2010() -> Self {
         Self::default()
     }
 
-    /// Default model with the reflex values SCONE attributes to the 2010 paper (spec §6.5 "Paper").
+    /// Default model with the reflex values SCONE attributes to the 2010 paper (docs/model.md §6.5 "Paper").
     pub fn gh2010_paper_reflexes() -> Self {
         Self {
             reflex: ReflexParams::paper(),
@@ -147,7 +147,7 @@ impl Model {
     }
 }
 
-/// Segment parameters (spec §1.2-§1.3).
+/// Segment parameters (docs/model.md §1.2-§1.3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BodyParams {
@@ -165,7 +165,7 @@ pub struct BodyParams {
     pub shank_inertia: f64,
     /// Nominal thigh inertia about its COM, before the split (kg m²).
     pub thigh_inertia: f64,
-    /// HAT inertia about its COM (kg m²); 3.0 for the 2D model (spec §1.2).
+    /// HAT inertia about its COM (kg m²); 3.0 for the 2D model (docs/model.md §1.2).
     pub hat_inertia: f64,
     /// Heel-to-ball length (m).
     pub foot_length: f64,
@@ -179,17 +179,17 @@ pub struct BodyParams {
     pub shank_com: f64,
     /// Thigh length knee to hip (m).
     pub thigh_length: f64,
-    /// Nominal thigh COM above the knee (m); split as spec §1.3.
+    /// Nominal thigh COM above the knee (m); split as docs/model.md §1.3.
     pub thigh_com: f64,
     /// HAT COM above the hip along the trunk axis (m).
     pub hat_com: f64,
-    /// Sheet position as a fraction of the thigh length from the knee, `ThPos` (spec §1.3).
+    /// Sheet position as a fraction of the thigh length from the knee, `ThPos` (docs/model.md §1.3).
     pub sheet_position: f64,
     /// Sheet compression under the HAT weight, `DeltaThRef` (m); sets the sheet stiffness.
     pub sheet_ref_compression: f64,
     /// Sheet relaxation speed `v_p,max` (m/s).
     pub sheet_v_max: f64,
-    /// How the leg-load sensor is realised (spec §1.3, §6.3).
+    /// How the leg-load sensor is realised (docs/model.md §1.3, §6.3).
     pub thigh: ThighModel,
 }
 
@@ -221,11 +221,11 @@ impl Default for BodyParams {
 }
 
 impl BodyParams {
-    /// Total body mass (kg); 80 kg by default (spec §8.4).
+    /// Total body mass (kg); 80 kg by default (docs/model.md §11).
     pub fn total_mass(&self) -> f64 {
         2.0 * (self.foot_mass + self.shank_mass + self.thigh_mass) + self.hat_mass
     }
-    /// Thigh-low (knee side) mass `m_T·ThPos` (spec §1.3).
+    /// Thigh-low (knee side) mass `m_T·ThPos` (docs/model.md §1.3).
     pub fn thigh_low_mass(&self) -> f64 {
         self.thigh_mass * self.sheet_position
     }
@@ -254,13 +254,13 @@ impl BodyParams {
     pub fn knee_to_sheet(&self) -> f64 {
         self.thigh_length * self.sheet_position
     }
-    /// Sheet stiffness `k_p = m_HAT·g/ΔTh_ref` (N/m), 104,967 by default (spec §1.3).
+    /// Sheet stiffness `k_p = m_HAT·g/ΔTh_ref` (N/m), 104,967 by default (docs/model.md §1.3).
     pub fn sheet_stiffness(&self) -> f64 {
         self.hat_mass * GRAVITY / self.sheet_ref_compression
     }
 }
 
-/// Which mechanism provides the leg-load signal of the stance reflexes (spec §1.3, §6.3).
+/// Which mechanism provides the leg-load signal of the stance reflexes (docs/model.md §1.3, §6.3).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ThighModel {
@@ -270,11 +270,11 @@ pub enum ThighModel {
     PressureSheet,
     /// Rigid thighs (9 DOF) with the split mass distribution kept; the load is the constraint
     /// force conjugate to the locked sheet coordinate divided by `k_p` (so it reads as an
-    /// equivalent compression). UNVERIFIED substitute (spec §6.3, §13): in no source.
+    /// equivalent compression). UNVERIFIED substitute (docs/model.md §6.3, §8.5): in no source.
     RigidThigh,
 }
 
-/// Ground contact constants (spec §2.1).
+/// Ground contact constants (docs/model.md §2.1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GroundParams {
@@ -308,7 +308,7 @@ impl Default for GroundParams {
     }
 }
 
-/// Joint soft limits and fall ranges (spec §3).
+/// Joint soft limits and fall ranges (docs/model.md §3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct JointLimitParams {
@@ -324,7 +324,7 @@ pub struct JointLimitParams {
     pub stiffness: f64,
     /// Limit relaxation speed `w_max_jointstop` (rad/s): 1 deg/s.
     pub w_max: f64,
-    /// Allowed ankle interval (rad) before the run counts as a fall, [30°, 170°] (spec §3.3).
+    /// Allowed ankle interval (rad) before the run counts as a fall, [30°, 170°] (docs/model.md §3.3).
     pub ankle_range: [f64; 2],
     /// Allowed knee interval (rad), [40°, 185°].
     pub knee_range: [f64; 2],
@@ -349,7 +349,7 @@ impl Default for JointLimitParams {
     }
 }
 
-/// The seven muscle-tendon units of one leg (spec §4-§5), in the order used everywhere.
+/// The seven muscle-tendon units of one leg (docs/model.md §4-§5), in the order used everywhere.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "UPPERCASE")]
 pub enum Muscle {
@@ -400,7 +400,7 @@ impl Muscle {
     }
 }
 
-/// One MTU's own constants (spec §5.2).
+/// One MTU's own constants (docs/model.md §5.2).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MtuParams {
@@ -414,7 +414,7 @@ pub struct MtuParams {
     pub l_slack: f64,
 }
 
-/// A variable-lever attachment at the ankle or knee: `r(φ) = r0·cos(φ − φ_max)` (spec §4.1).
+/// A variable-lever attachment at the ankle or knee: `r(φ) = r0·cos(φ − φ_max)` (docs/model.md §4.1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VariableLever {
@@ -428,7 +428,7 @@ pub struct VariableLever {
     pub rho: f64,
 }
 
-/// A constant-lever attachment at the hip (spec §4.1).
+/// A constant-lever attachment at the hip (docs/model.md §4.1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ConstantLever {
@@ -440,7 +440,7 @@ pub struct ConstantLever {
     pub rho: f64,
 }
 
-/// Attachment table (spec §4.4).
+/// Attachment table (docs/model.md §4.4).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Attachments {
@@ -492,7 +492,7 @@ impl Default for Attachments {
     }
 }
 
-/// Hill-type muscle constants (spec §5.1-§5.2).
+/// Hill-type muscle constants (docs/model.md §5.1-§5.2).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MuscleParams {
@@ -553,7 +553,7 @@ impl MuscleParams {
     }
 }
 
-/// Neural transport delays (spec §6.1).
+/// Neural transport delays (docs/model.md §6.1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NeuralDelays {
@@ -575,7 +575,7 @@ impl Default for NeuralDelays {
     }
 }
 
-/// Controller structure that the 27 tunable values do not cover (spec §6.1-§6.4).
+/// Controller structure that the 27 tunable values do not cover (docs/model.md §6.1-§6.4).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerStructure {
@@ -585,10 +585,10 @@ pub struct ControllerStructure {
     pub load_filter_tau: f64,
     /// Sheet compression that reads as one HAT weight, `DeltaThRef` (m): L = s̃/ΔTh_ref.
     pub delta_th_ref: f64,
-    /// GLU factor on the stance balance signal, hard-coded 0.7 in the Simulink (spec §6.4).
+    /// GLU factor on the stance balance signal, hard-coded 0.7 in the Simulink (docs/model.md §6.4).
     /// The paper's treatment is UNVERIFIED; 0.7 is the documented default.
     pub glu_stance_factor: f64,
-    /// Lower bound of every stimulation after the final saturation (spec §6.4).
+    /// Lower bound of every stimulation after the final saturation (docs/model.md §6.4).
     pub min_stimulation: f64,
 }
 
@@ -608,8 +608,8 @@ impl Default for ControllerStructure {
 /// defaults, the "paper" column and the bounds cannot drift apart.
 macro_rules! reflex_params {
     ($( $idx:literal $field:ident $simulink:literal default $def:expr, paper $paper:expr, bounds [$lo:expr, $hi:expr] ; $doc:literal )*) => {
-        /// The 27 tunable reflex control values of GH2010 (spec §6.5), in the index order of
-        /// the parameterised copy [C3]. Force gains are stored normalised by the muscle's
+        /// The 27 tunable reflex control values of GH2010 (docs/model.md §6.5), in the index order of
+        /// the authors' parameterised Simulink copy (docs/model.md §6.5). Force gains are stored normalised by the muscle's
         /// F_max (the Simulink's `1.2/F_max` is stored as 1.2), so every value is dimensionless
         /// except angles (rad) and the trunk rate gain (s/rad).
         #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -629,15 +629,15 @@ macro_rules! reflex_params {
             pub const COUNT: usize = 27;
             /// Field names in flat-vector order.
             pub const NAMES: [&'static str; 27] = [$( stringify!($field), )*];
-            /// The Simulink variable names, for cross-reference with spec §6.5.
+            /// The Simulink variable names, for cross-reference with docs/model.md §6.5.
             pub const SIMULINK_NAMES: [&'static str; 27] = [$( $simulink, )*];
-            /// Index of each value in [C3]'s 27-vector (1-based, as in spec §6.5).
+            /// Index of each value in the parameterised Simulink copy's 27-vector (1-based, as in docs/model.md §6.5).
             pub const SPEC_INDEX: [usize; 27] = [$( $idx, )*];
             /// Lower and upper bounds for optimisers and RL (a design choice: a physically
             /// meaningful range around the default, documented per value in `NAMES` order).
             pub const BOUNDS: [[f64; 2]; 27] = [$( [$lo, $hi], )*];
 
-            /// The values SCONE attributes to the 2010 paper (spec §6.5 "Paper" column).
+            /// The values SCONE attributes to the 2010 paper (docs/model.md §6.5 "Paper" column).
             pub fn paper() -> Self {
                 Self { $( $field: $paper, )* }
             }
@@ -744,7 +744,7 @@ fn check_bounds(i: usize, v: f64) -> Result<(), ModelError> {
     }
 }
 
-/// Initial conditions (spec §7.1). Angles are the joint angles of spec §1.4 (rad).
+/// Initial conditions (docs/model.md §7.1). Angles are the joint angles of docs/model.md §1.4 (rad).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct InitialConditions {

@@ -1,6 +1,6 @@
 //! Spinal reflex controller: (sensor samples, controller memory) → muscle stimulations.
 //!
-//! Spec §6 (model-spec.md). Afferent signals pass through exact transport delays (5/10/20 ms)
+//! docs/model.md §6. Afferent signals pass through exact transport delays (5/10/20 ms)
 //! held in history buffers sampled at the integration step; the stance/swing phase comes from the
 //! contact flags delayed by 10 ms; double support marks the trailing leg for swing initiation; the
 //! take-off trunk error is held through swing. The controller runs once per integration step
@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::params::{ControllerStructure, Muscle, ReflexParams};
 
 /// A multi-channel pure transport delay: `y(t) = x(t − D)`, and 0 until the buffer has filled
-/// (Simulink's default initial output, spec §6.1). Samples arrive once per step `dt`; a delay
+/// (Simulink's default initial output, docs/model.md §6.1). Samples arrive once per step `dt`; a delay
 /// that is not a whole number of steps is linearly interpolated between the two nearest samples.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DelayLine<const C: usize> {
@@ -116,7 +116,7 @@ pub struct Sensors {
 /// What the reflex laws see after the delays (per leg).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DelayedLeg {
-    /// F_SOL, F_GAS normalised by F_max (20 ms).
+    /// Normalised SOL force F_SOL/F_max (20 ms).
     pub f_sol: f64,
     /// Normalised GAS force (20 ms).
     pub f_gas: f64,
@@ -140,19 +140,19 @@ pub struct DelayedLeg {
     pub load: f64,
 }
 
-/// Memory of the reflex controller (spec §10 item 2-3).
+/// Memory of the reflex controller (docs/model.md §7.3 item 2-3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ReflexState {
     long: [DelayLine<3>; 2],
     mid: [DelayLine<3>; 2],
     short: [DelayLine<5>; 2],
     trunk: DelayLine<2>,
-    /// Low-pass filtered load signal per leg (m), the filter state of spec §6.3.
+    /// Low-pass filtered load signal per leg (m), the filter state of docs/model.md §6.3.
     pub filtered_load: [f64; 2],
     filter_gain: f64,
     /// Delayed stance flags of the last step.
     pub stance: [bool; 2],
-    /// Trailing-leg flags (spec §6.2).
+    /// Trailing-leg flags (docs/model.md §6.2).
     pub trailing: [bool; 2],
     /// Held take-off trunk error θ_TO per leg (rad).
     pub theta_takeoff: [f64; 2],
@@ -161,14 +161,15 @@ pub struct ReflexState {
 }
 
 impl ReflexState {
-    /// Empty delay lines (all 0), no stance, no trailing leg, θ_TO = 0 (spec §7.1).
+    /// Empty delay lines (all 0), no stance, no trailing leg, θ_TO = 0 (docs/model.md §7.1).
     pub fn new(s: &ControllerStructure, dt: f64) -> Self {
         Self::with_hold_compensation(s, dt, 0.0)
     }
 
     /// As [`ReflexState::new`], with every delay line shortened by `hold`: a controller whose
     /// output is held over a step of length H adds a mean latency of H/2, which a caller can
-    /// take back here so the mean sensor-to-stimulation latency stays the spec's delay.
+    /// take back here so the mean sensor-to-stimulation latency stays the model's delay
+    /// (docs/model.md §6.1).
     pub fn with_hold_compensation(s: &ControllerStructure, dt: f64, hold: f64) -> Self {
         let d = &s.delays;
         let delay = |v: f64| (v - hold).max(0.0);
@@ -250,7 +251,7 @@ impl ReflexState {
         stim
     }
 
-    /// Double support and the trailing-leg latches (spec §6.2): leg i becomes trailing when the
+    /// Double support and the trailing-leg latches (docs/model.md §6.2): leg i becomes trailing when the
     /// other leg's stance flag rises while leg i is in stance; both reset when double support ends.
     fn update_phases(&mut self) {
         let was = self.stance;
@@ -268,7 +269,7 @@ impl ReflexState {
     }
 }
 
-/// Stance reflexes of one leg (spec §6.4, "Stance"), before the final saturation.
+/// Stance reflexes of one leg (docs/model.md §6.4, "Stance"), before the final saturation.
 fn stance_laws(
     p: &ReflexParams,
     s: &ControllerStructure,
@@ -294,7 +295,7 @@ fn stance_laws(
     ]
 }
 
-/// Swing reflexes of one leg (spec §6.4, "Swing"), before the final saturation.
+/// Swing reflexes of one leg (docs/model.md §6.4, "Swing"), before the final saturation.
 fn swing_laws(p: &ReflexParams, d: &DelayedLeg, theta_takeoff: f64) -> [f64; 7] {
     [
         p.s0_sol,

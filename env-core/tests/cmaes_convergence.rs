@@ -1,4 +1,4 @@
-//! Convergence on standard test functions (metrics-spec §7.4 steps 4 and 5), small enough
+//! Convergence on standard test functions (docs/metrics.md §7.4 steps 4 and 5), small enough
 //! for CI. The 30-repetition budget statistics are in `examples/cmaes_budgets.rs`.
 
 use env_core::optimize::cmaes::{

@@ -1,16 +1,13 @@
-//! Strategy parameters against `shared/fixtures/cmaes_tutorial2016_parameters.json`
-//! (metrics-spec §7.2, §7.4 step 1).
+//! Strategy parameters against `tests/fixtures/cmaes_tutorial2016_parameters.json`
+//! (docs/metrics.md §7.2, §7.4 step 1).
+
+mod common;
 
 use env_core::optimize::cmaes::{CmaesError, StrategyParams};
 use serde_json::Value;
 
 fn fixture() -> Vec<Value> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/fixtures/cmaes_tutorial2016_parameters.json"
-    );
-    let text = std::fs::read_to_string(path).expect("fixture readable");
-    serde_json::from_str(&text).expect("fixture is JSON")
+    common::fixture("cmaes_tutorial2016_parameters.json")
 }
 
 fn num(row: &Value, key: &str) -> f64 {
@@ -72,7 +69,7 @@ fn tutorial2016_parameters_match_fixture_to_1e_8() {
 
 #[test]
 fn zero_decay_holds_for_default_population() {
-    // Σw = −c₁/c_μ when the zero-decay limit α_μ⁻ is the smallest (metrics-spec §7.2, n = 4).
+    // Σw = −c₁/c_μ when the zero-decay limit α_μ⁻ is the smallest (docs/metrics.md §7.2, n = 4).
     let p = StrategyParams::new(4, 8).unwrap();
     assert!((p.sum_weights() + p.c1() / p.cmu()).abs() < 1e-14);
     assert!((p.sum_weights() + 1.018602).abs() < 1e-6);

@@ -1,5 +1,5 @@
-//! Exact replay of pycma's purecma on the 4-D Rosenbrock function (metrics-spec §7.4 step 2),
-//! from `shared/fixtures/purecma_rosen4_seed8_first3iters.json`.
+//! Exact replay of pycma's purecma on the 4-D Rosenbrock function (docs/metrics.md §7.4 step 2),
+//! from `tests/fixtures/purecma_rosen4_seed8_first3iters.json`.
 //!
 //! Iterations 1 and 2 are replayed from the recorded deviates: purecma's lazy
 //! eigendecomposition has not run yet, so B = I and D = I in both implementations and the
@@ -10,17 +10,15 @@
 //! Fixture caveat: purecma updates `ps` and `pc` in place, so the fixture's three `ps`/`pc`
 //! entries are the same list, i.e. the values after iteration 3. They are compared there only.
 
+mod common;
+
 use env_core::optimize::cmaes::{CmaesOptions, CmaesState, StrategyParams};
 use env_core::optimize::test_functions::rosenbrock;
 use nalgebra::{DMatrix, DVector};
 use serde_json::Value;
 
 fn fixture() -> Vec<Value> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/fixtures/purecma_rosen4_seed8_first3iters.json"
-    );
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let v: Value = common::fixture("purecma_rosen4_seed8_first3iters.json");
     v["iterations"].as_array().unwrap().clone()
 }
 
@@ -92,7 +90,7 @@ fn iteration_1_replays_purecma_to_1e_14() {
     let mut es = start();
     let worst = replay(&mut es, &its[0], recorded_deviates(&its[0]));
     assert!(worst < 1e-14, "largest deviation {worst:e}");
-    // The numbers quoted in metrics-spec §7.4.
+    // The numbers quoted in docs/metrics.md §7.4.
     let m = [-0.0021151, 0.0149503, 0.4806360, 0.2040457];
     assert!(max_abs_diff(es.mean().iter().copied(), m) < 5e-8);
     assert!((es.sigma() - 0.4964251).abs() < 5e-8);
@@ -145,7 +143,7 @@ fn iterations_2_and_3_replay_purecma_to_1e_14_across_the_lazy_eigendecomposition
     let ps = max_abs_diff(es.ps().iter().copied(), vector(&its[2]["ps"]));
     let pc = max_abs_diff(es.pc().iter().copied(), vector(&its[2]["pc"]));
     assert!(ps < 1e-14 && pc < 1e-14, "ps {ps:e}, pc {pc:e}");
-    // metrics-spec §7.4: after iteration 3.
+    // docs/metrics.md §7.4: after iteration 3.
     let m = [0.3692274, 0.2204749, 0.6109512, 0.2347911];
     assert!(max_abs_diff(es.mean().iter().copied(), m) < 5e-8);
     assert!((es.sigma() - 0.4065366).abs() < 5e-8);

@@ -1,4 +1,4 @@
-//! Each stopping criterion fires in the situation it is meant for (metrics-spec §7.3).
+//! Each stopping criterion fires in the situation it is meant for (docs/metrics.md §7.3).
 
 use env_core::optimize::cmaes::{
     CmaesOptions, CmaesState, ParameterSet, StrategyParams, Termination, TerminationOptions,

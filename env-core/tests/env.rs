@@ -363,7 +363,7 @@ fn batch_rejects_bad_shapes_and_values_before_moving() {
 }
 
 /// The env's per-stride margin of stability, taken at the walker's leg-contact touchdowns, agrees
-/// with the offline analysis at its GRF-threshold heel strikes (metrics-spec §4.1) on the
+/// with the offline analysis at its GRF-threshold heel strikes (docs/metrics.md §4.1) on the
 /// default gait: same sign, within 1 cm.
 #[test]
 fn stride_mos_matches_the_offline_analysis() {

@@ -1,5 +1,7 @@
-//! The gait metrics against the shared test vectors of metrics-spec §2.7 (`ip_r2_vectors.json`)
-//! and §3.3 (`collision_vectors.json`), produced by `shared/fixtures/generators/`.
+//! The gait metrics against the test vectors of docs/metrics.md §2.7 (`ip_r2_vectors.json`)
+//! and §3.3 (`collision_vectors.json`) in `tests/fixtures/`, produced by its `generators/`.
+
+mod common;
 
 use std::collections::BTreeMap;
 
@@ -8,15 +10,6 @@ use env_core::metrics::{
     MetricsError,
 };
 use serde::Deserialize;
-
-fn fixture<T: for<'de> Deserialize<'de>>(name: &str) -> T {
-    let path = format!(
-        "{}/../../shared/fixtures/{name}",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
 
 /// One case of `ip_r2_vectors.json`: inputs in the CoM frame and the generator's three answers.
 #[derive(Deserialize)]
@@ -57,7 +50,7 @@ impl IpCase {
 }
 
 fn ip_case(prefix: &str) -> IpCase {
-    let mut all: BTreeMap<String, IpCase> = fixture("ip_r2_vectors.json");
+    let mut all: BTreeMap<String, IpCase> = common::fixture("ip_r2_vectors.json");
     let key = all
         .keys()
         .find(|k| k.starts_with(prefix))
@@ -191,7 +184,7 @@ fn s3b_incoherent_near_parallel_forces_give_hugely_negative_r2() {
     );
     for method in [A, IpMethod::LeastSquares] {
         let fit = case.fit(method).unwrap();
-        // The three reference estimators give −230, −5751 and −6727 (metrics-spec §2.6).
+        // The three reference estimators give −230, −5751 and −6727 (docs/metrics.md §2.6).
         assert!(
             fit.r2.r2 < -100.0 && fit.r2.r2 > -1e5,
             "{method:?}: R² = {}",
@@ -285,7 +278,7 @@ struct CollisionCase {
 
 #[test]
 fn collision_angles_and_fraction_match_every_case() {
-    let all: BTreeMap<String, CollisionCase> = fixture("collision_vectors.json");
+    let all: BTreeMap<String, CollisionCase> = common::fixture("collision_vectors.json");
     assert_eq!(all.len(), 3);
     for (name, case) in &all {
         let got = collision_angles(
@@ -310,7 +303,7 @@ fn collision_angles_and_fraction_match_every_case() {
 
 #[test]
 fn collision_angle_turns_power_into_force_times_speed_times_its_sine() {
-    let all: BTreeMap<String, CollisionCase> = fixture("collision_vectors.json");
+    let all: BTreeMap<String, CollisionCase> = common::fixture("collision_vectors.json");
     for (name, case) in &all {
         for k in 0..case.Fx.len() {
             let (f, v) = ([case.Fx[k], case.Fz[k]], [case.vx[k], case.vz[k]]);

@@ -1,5 +1,5 @@
 //! Gait metrics of the default walk, the metric callbacks, the step-down protocol and the
-//! `vpp evaluate` / `vpp stepdown` commands (issue 3; metrics-spec §2–§4, §6).
+//! `vpp evaluate` / `vpp stepdown` commands (issue 3; docs/metrics.md §2–§4, §6).
 
 use std::sync::OnceLock;
 
@@ -41,8 +41,8 @@ fn default_gait_heel_strikes_alternate_and_each_stance_has_one_touchdown_and_one
     )
     .unwrap();
     // The first right touchdown from the initial conditions (t ≈ 1.44 s) bounces three times
-    // across the 5 % threshold; that is the aperiodic start the analysis skips (model-spec
-    // §13). From the window start on, every check below holds.
+    // across the 5 % threshold; that is the aperiodic start the analysis skips (docs/model.md
+    // §8.5). From the window start on, every check below holds.
     let skip = DEFAULT_SKIP_SECONDS;
     let time = &default_walk().time;
     let hs: Vec<_> = e.heel_strikes().iter().filter(|h| h.time >= skip).collect();
@@ -272,7 +272,7 @@ fn small_step_downs_are_recovered_and_reported_in_height_order() {
             assert!(t.sim_seconds >= edge + 4.0 - 1e-9, "{t:?}");
         }
     }
-    // The paper's default model recovers 3 cm (metrics-spec §6, §8).
+    // The paper's default model recovers 3 cm (docs/metrics.md §6, §8).
     assert!(report.trials.iter().all(|t| t.recovered), "{report:?}");
     assert_eq!(report.max_recovered_m, 0.02);
     assert_eq!(report.first_failure_m, None);

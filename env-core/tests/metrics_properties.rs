@@ -1,4 +1,4 @@
-//! Properties of the IP/R² (metrics-spec §2.4) and collision fraction (§3.2) on random inputs.
+//! Properties of the IP/R² (docs/metrics.md §2.4) and collision fraction (§3.2) on random inputs.
 
 use std::f64::consts::PI;
 
@@ -16,7 +16,7 @@ const METHODS: [IpMethod; 2] = [
 /// Force samples in the CoM frame: CoPs near the ground, forces aimed near a point above the CoM
 /// (each with its own miss), so the lines neither meet exactly nor run parallel. They stay within
 /// about 45° of vertical, so a turn of 0.3 rad keeps every line orientation inside (0, π), away
-/// from the wrap of metrics-spec §2.4.
+/// from the wrap of docs/metrics.md §2.4.
 #[derive(Debug, Clone)]
 struct Lines {
     cop_x: Vec<f64>,
@@ -131,7 +131,7 @@ proptest! {
         for method in METHODS {
             let fit = l.fit(method).unwrap();
             let ip = [fit.ip_x, fit.ip_z];
-            // R² compares line orientations in [0, π) (metrics-spec §2.4); the property holds
+            // R² compares line orientations in [0, π) (docs/metrics.md §2.4); the property holds
             // while no CoP→IP line turns across horizontal, where the orientation wraps.
             let clear = (0..l.fx.len()).all(|k| {
                 let theta = line_orientation(ip[0] - l.cop_x[k], ip[1] - l.cop_z[k]);

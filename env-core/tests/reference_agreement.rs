@@ -1,5 +1,5 @@
 //! The production integrators agree with the converged reference (RK4 at 10 µs) on speed, step
-//! length and stride time within 1 % over a 20 s walk (issue 2; spec §7.3): the default
+//! length and stride time within 1 % over a 20 s walk (issue 2; docs/model.md §8): the default
 //! multirate scheme and semi-implicit Euler on the fine clock.
 
 mod common;

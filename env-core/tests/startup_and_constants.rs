@@ -1,11 +1,11 @@
-//! Deterministic implementation checks of model-spec §8.4: constants and the start-up transient
+//! Deterministic implementation checks of docs/model.md §11: constants and the start-up transient
 //! of the stimulations at 5, 10 and 20 ms.
 
 use env_core::params::{Muscle, GRAVITY};
 use env_core::{Model, SimOptions, Walker};
 
 #[test]
-fn derived_constants_match_spec_8_4() {
+fn derived_constants_match_the_check_values() {
     let m = Model::default();
     assert!((m.body.total_mass() - 80.0).abs() < 1e-12);
     assert!((m.ground.k_y - m.body.total_mass() * GRAVITY / 0.01).abs() < 1e-9);

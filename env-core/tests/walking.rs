@@ -12,8 +12,8 @@ fn default_model_walks_20_s_at_the_papers_gait() {
     let step = s.step_length_m.unwrap();
     let stride = s.stride_time_s.unwrap();
     eprintln!("default gait 10-20 s: {speed:.4} m/s, step {step:.4} m, stride {stride:.4} s");
-    // The paper's default gait is 1.36 m/s with 0.77 m steps (docs/paper.md); the spec's
-    // prototype walked 1.364 m/s, 0.767 m, 1.163 s. Allow 2 % for the window definition.
+    // The paper's default gait is 1.36 m/s with 0.77 m steps (Schreff et al.); the
+    // decoding's prototype (docs/model.md §8.5) walked 1.364 m/s, 0.767 m, 1.163 s. Allow 2 % for the window definition.
     assert!(common::rel(speed, 1.36) < 0.02, "speed {speed}");
     assert!(common::rel(step, 0.77) < 0.02, "step length {step}");
     assert!(common::rel(stride, 1.163) < 0.02, "stride {stride}");
@@ -120,7 +120,7 @@ fn trajectory_exports_to_csv_and_json_with_one_row_per_sample() {
 
 #[test]
 fn rigid_thigh_substitute_also_walks() {
-    // Spec §13: the rigid-thigh substitute walks too, at a different gait.
+    // docs/model.md §8.5: the rigid-thigh substitute walks too, at a different gait.
     let mut m = Model::default();
     m.body.thigh = env_core::params::ThighModel::RigidThigh;
     let s = Walker::new(

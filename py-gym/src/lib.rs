@@ -1,6 +1,6 @@
 //! # py-gym: the `vppwalker._core` extension module
 //!
-//! Thin bindings over `env_core` (design.md "Parts"): [`env`] exposes the batched environment,
+//! Thin bindings over `env_core`: [`env`] exposes the batched environment,
 //! [`sim`] simulation, metrics and parameter sets, [`errors`] maps every Rust error onto the
 //! `vppwalker.errors` tree and catches panics. The Python package `vppwalker` (in `python/`)
 //! builds Gymnasium, Gymnasium-vector and SB3 interfaces on top.

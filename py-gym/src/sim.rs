@@ -109,7 +109,7 @@ pub fn simulate<'py>(
             .collect();
         d.set_item("events", ev)?;
         // The engine's own gait analysis (the one `vpp evaluate` prints), so Python reports the
-        // same R², IP and CF: from the default skip (model-spec §13), or over the second half of
+        // same R², IP and CF: from the default skip (docs/model.md §8.5), or over the second half of
         // a run shorter than twice that.
         let analysis = AnalysisOptions {
             skip_seconds: DEFAULT_SKIP_SECONDS.min(0.5 * seconds),
@@ -138,7 +138,7 @@ fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]
     })
 }
 
-/// IP and R² of force lines (metrics-spec §2.2-2.4); positions relative to the CoM.
+/// IP and R² of force lines (docs/metrics.md §2.2-2.4); positions relative to the CoM.
 #[pyfunction]
 #[pyo3(signature = (cop_x, cop_z, force_x, force_z, method = "vielemeyer"))]
 pub fn ip_r2_py(
@@ -171,7 +171,7 @@ pub fn ip_r2_py(
     })
 }
 
-/// Collision fraction CF = Φ/(Θ+Λ) (metrics-spec §3.2) of total GRF and CoM velocity samples.
+/// Collision fraction CF = Φ/(Θ+Λ) (docs/metrics.md §3.2) of total GRF and CoM velocity samples.
 #[pyfunction]
 #[pyo3(signature = (force_x, force_z, vel_x, vel_z, weighting = "force_times_speed"))]
 pub fn collision_fraction_py(

@@ -20,7 +20,7 @@ def test_sb3_check_env_passes_for_every_action_mode(action_mode):
         check_env(vppwalker.VppWalkerEnv(action_mode=action_mode), warn=True)
     messages = [str(w.message) for w in caught]
     if action_mode == "stimulation":
-        # design.md: stimulations live in [0, 1]; SB3 recommends [-1, 1] for every Box.
+        # Stimulations live in [0, 1]; SB3 recommends [-1, 1] for every Box.
         assert len(messages) == 1 and "symmetric and normalized Box action space" in messages[0]
     else:
         assert messages == []

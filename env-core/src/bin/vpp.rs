@@ -1,8 +1,8 @@
 //! `vpp`: the VppWalker command line.
 //!
 //! `vpp simulate` runs the Geyer & Herr walker and prints a gait summary; `vpp evaluate` adds
-//! the gait metrics of metrics-spec §2–§4; `vpp stepdown` runs the step-down protocol of
-//! metrics-spec §6; `vpp params` prints parameter files.
+//! the gait metrics of docs/metrics.md §2–§4; `vpp stepdown` runs the step-down protocol of
+//! docs/metrics.md §6; `vpp params` prints parameter files.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -35,11 +35,12 @@ enum Command {
     /// Simulate a walk and print its gait summary.
     Simulate(SimulateArgs),
     /// Simulate a walk and print its summary with the gait metrics (IP/R², collision fraction,
-    /// margin of stability; metrics-spec §2–§4).
+    /// margin of stability; docs/metrics.md §2–§4).
     Evaluate(EvaluateArgs),
-    /// Run the step-down protocol (metrics-spec §6): drops of 1, 2, ... cm until `--max-height`.
+    /// Run the step-down protocol (docs/metrics.md §6): drops in steps of `--increment`
+    /// (1 cm) until `--max-height`.
     Stepdown(StepdownArgs),
-    /// Optimise reflex parameters with CMA-ES and the staged objective (metrics-spec §5, §7);
+    /// Optimise reflex parameters with CMA-ES and the staged objective (docs/metrics.md §5, §7);
     /// resumes from DIR/checkpoint.json when present.
     Optimize(OptimizeArgs),
     /// The whole study: default gait, both optimisation runs, step-down and collision fraction
@@ -47,7 +48,7 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Print a parameter file.
     Params {
-        /// The spec's default column (the authors' Simulink values).
+        /// The default parameter set (the authors' Simulink values, docs/model.md).
         #[arg(long, conflicts_with = "paper")]
         default: bool,
         /// Default model with the reflex values SCONE attributes to the 2010 paper.
@@ -58,11 +59,11 @@ enum Command {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum SchemeArg {
-    /// Semi-implicit Euler (production default).
+    /// Semi-implicit Euler at 20 µs (`SimOptions::fine()`, the fine scheme).
     SemiImplicitEuler,
     /// Classical RK4 (the reference oracle).
     Rk4,
-    /// Multirate: macro step `--step`, `--substeps` contact substeps.
+    /// Multirate: macro step `--step`, `--substeps` contact substeps (the default scheme).
     Multirate,
 }
 
@@ -91,7 +92,7 @@ struct SimulateArgs {
 /// Integration options shared by every command that simulates.
 #[derive(clap::Args)]
 struct IntegratorArgs {
-    /// Integration scheme (default: the production scheme of `SimOptions::default()`).
+    /// Integration scheme (default: multirate, 200 µs / 10 substeps, `SimOptions::default()`).
     #[arg(long, value_enum)]
     scheme: Option<SchemeArg>,
     /// Integration (macro) step (s); the scheme's default if absent.
@@ -128,7 +129,7 @@ struct EvaluateArgs {
     /// Simulated time (s).
     #[arg(long, default_value_t = 20.0)]
     seconds: f64,
-    /// Start of the analysis window (s); the first seconds are aperiodic (model-spec §13).
+    /// Start of the analysis window (s); the first seconds are aperiodic (docs/model.md §8.5).
     #[arg(long, default_value_t = env_core::metrics::gait::DEFAULT_SKIP_SECONDS)]
     skip: f64,
     /// Print the summary and metrics as one JSON object.

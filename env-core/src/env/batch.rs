@@ -1,5 +1,5 @@
 //! `BatchEnv`: N [`Env`]s stepped together (rayon) into preallocated struct-of-arrays buffers,
-//! with Gymnasium's autoreset modes (design.md "Batching"). Batching is a layer above the
+//! with Gymnasium's autoreset modes. Batching is a layer above the
 //! single-env step: the physics does not know it is vectorised (Brax).
 //!
 //! Determinism: each env owns its generator (env i is seeded with `seed + i`) and envs share
@@ -25,7 +25,8 @@ pub enum AutoresetMode {
 }
 
 /// Fewest integration steps per batched step (envs × steps per control interval) worth handing
-/// to rayon. A fork/join costs 7-13 µs on 2 cores with sleeping workers (stack-notes §5), about
+/// to rayon. A fork/join costs 7-13 µs on 2 cores with sleeping workers (measured on this
+/// project's 2-core CI machine), about
 /// what 4-8 integration steps cost, so below this a plain loop is faster; the default config
 /// (50 steps per control interval) goes parallel from 2 envs on.
 pub const PAR_MIN_STEPS: u64 = 32;

@@ -1,7 +1,6 @@
 //! # env: the walker as a reinforcement-learning environment
 //!
-//! (spec, seed, actions) → (observations, reward terms, terminated, truncated, reasons), after
-//! design.md "Action modes", "Observations and reward" and "Batching".
+//! (spec, seed, actions) → (observations, reward terms, terminated, truncated, reasons).
 //!
 //! | module | inputs → outputs |
 //! |---|---|

@@ -1,5 +1,5 @@
 //! The observation vector: (walker state, one evaluation of it) → float32 values in a
-//! documented, version-stamped layout (design.md "Observations and reward").
+//! documented, version-stamped layout.
 //!
 //! Layout version [`OBS_VERSION`] = 1 (indices are offsets into the vector):
 //!
@@ -9,7 +9,7 @@
 //! | 1 | 1 | trunk pitch rate | rad/s |
 //! | 2 | 2 | CoM velocity x, y | m/s |
 //! | 4 | 1 | hip height above the ground below it | m |
-//! | 5 | 6 | joint angles: L ankle, knee, hip, R ankle, knee, hip (model-spec §1.4) | rad |
+//! | 5 | 6 | joint angles: L ankle, knee, hip, R ankle, knee, hip (docs/model.md §1.4) | rad |
 //! | 11 | 6 | joint rates, same order | rad/s |
 //! | 17 | 8 | ground force (x, y) on heel L, ball L, heel R, ball R | body weights |
 //! | 25 | 4 | contact flags, same order | 0/1 |
@@ -23,7 +23,7 @@
 //! bound a value it gets that bound; contact flags, stance and activations lie in [0, 1]
 //! (activation follows (S − A)/τ with S in [0.01, 1] and h ≤ 1 ms ≪ τ, so it never overshoots),
 //! vertical ground forces and MTU forces are ≥ 0 (one-sided springs and tendons), joint angles
-//! stay in the model-spec §3.3 ranges and the hip above `min_hip_height` while those fall checks
+//! stay in the docs/model.md §3.3 ranges and the hip above `min_hip_height` while those fall checks
 //! are on, with [`FALL_MARGIN`] for the fall step itself. Everything else (rates, velocities,
 //! trunk pitch, horizontal forces, fibre states, most delayed inputs) has no physical bound and
 //! is declared as the float32 range: the values are always finite (a non-finite state truncates

@@ -60,13 +60,13 @@ pub enum EndReason {
     /// Still running.
     #[default]
     None = 0,
-    /// Terminated: a joint left its range (model-spec §3.3).
+    /// Terminated: a joint left its range (docs/model.md §3.3).
     JointRange = 1,
     /// Terminated: the hip came too low.
     PelvisLow = 2,
     /// Terminated: a knee or the hip touched the ground.
     NonFootContact = 3,
-    /// Truncated: the state became non-finite (design.md: divergence truncates).
+    /// Truncated: the state became non-finite (a divergence truncates, it does not terminate: the MDP did not end).
     Diverged = 4,
     /// Truncated: the time limit.
     TimeLimit = 5,
@@ -111,12 +111,12 @@ pub struct GaitStats {
     pub mean_speed: f64,
     /// Mean step length at touchdown (ankle to ankle) this episode (m, NaN if none).
     pub mean_step_length: f64,
-    /// Collision fraction (metrics-spec §3.2) of the last completed stride, from total GRF and
+    /// Collision fraction (docs/metrics.md §3.2) of the last completed stride, from total GRF and
     /// CoM velocity sampled at the control rate (NaN before the first).
     pub stride_cf: f64,
     /// Mean collision fraction over the episode's strides (NaN if none).
     pub mean_cf: f64,
-    /// Anterior-posterior margin of stability (metrics-spec §4.1, default [`MosOptions`]: heel
+    /// Anterior-posterior margin of stability (docs/metrics.md §4.1, default [`MosOptions`]: heel
     /// of the landing foot, l = 1 m) averaged over the touchdowns of the last completed stride,
     /// the right one inside it and the left one closing it (m, NaN before the first). Taken at
     /// the walker's leg-contact touchdowns, not the GRF-threshold heel strikes of the offline

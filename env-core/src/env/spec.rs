@@ -1,5 +1,6 @@
-//! `EnvSpec`: the validated configuration of an RL environment (design.md "Action modes",
-//! "Observations and reward"). JSON/serde in, checked struct out; every error quotes the value.
+//! `EnvSpec`: the validated configuration of an RL environment (action mode, observation,
+//! reward weights, episode limits). JSON/serde in, checked struct out; every error quotes the
+//! value.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -52,7 +53,7 @@ pub enum SpecError {
     Protocol(String),
 }
 
-/// What the action means (design.md "Action modes").
+/// What the action means.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ActionMode {
@@ -67,7 +68,7 @@ pub enum ActionMode {
     Stimulation,
 }
 
-/// The default reflex-mode subset: the 12 hip-related values of model-spec §9.4, the same set
+/// The default reflex-mode subset: the 12 hip-related values of docs/model.md §9.4, the same set
 /// the CMA-ES optimises (so a constant reflex action is one CMA-ES candidate). UNVERIFIED as the
 /// paper's set, see the spec.
 pub use crate::optimize::space::HIP_PARAMETERS as HIP_REFLEX_PARAMS;

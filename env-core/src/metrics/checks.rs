@@ -1,5 +1,5 @@
 //! Input checks shared by every metric: named series in, their common length or a
-//! [`MetricsError`] quoting the offending value out (metrics-spec §1).
+//! [`MetricsError`] quoting the offending value out (docs/metrics.md §1).
 
 use super::MetricsError;
 

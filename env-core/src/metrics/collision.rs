@@ -1,13 +1,13 @@
 //! Collision angle and collision fraction (Lee, Bertram et al.): total GRF and CoM velocity →
 //! force angle θ, velocity angle λ, collision angle φ = θ + λ, their weighted stride averages
-//! Θ, Λ, Φ and the collision fraction CF = Φ / (Θ + Λ). Metrics-spec §3.
+//! Θ, Λ, Φ and the collision fraction CF = Φ / (Θ + Λ). docs/metrics.md §3.
 
 use serde::{Deserialize, Serialize};
 
 use super::events::Stride;
 use super::{checks, MetricsError};
 
-/// The angles of one sample (metrics-spec §3.1), all in radians.
+/// The angles of one sample (docs/metrics.md §3.1), all in radians.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct InstantAngles {
     /// Force angle θ = atan2(F_x, F_z): tilt of F from vertical, positive when F points forward.
@@ -19,7 +19,7 @@ pub struct InstantAngles {
 }
 
 /// The angles θ, λ and φ of one sample of total GRF `force` = (F_x, F_z) and CoM `velocity`
-/// = (v_x, v_z) (metrics-spec §3.1).
+/// = (v_x, v_z) (docs/metrics.md §3.1).
 pub fn instantaneous_angles(force: [f64; 2], velocity: [f64; 2]) -> InstantAngles {
     let theta = force[0].atan2(force[1]);
     let lambda = velocity[1].atan2(velocity[0]);
@@ -30,10 +30,10 @@ pub fn instantaneous_angles(force: [f64; 2], velocity: [f64; 2]) -> InstantAngle
     }
 }
 
-/// Per-sample weights of the stride averages (metrics-spec §3.2).
+/// Per-sample weights of the stride averages (docs/metrics.md §3.2).
 ///
 /// **UNVERIFIED**: the weighting of Lee et al.'s Table 1 could not be read; the default is the
-/// reconstruction of metrics-spec §3.2, consistent with Φ ≈ CoT_mech.
+/// reconstruction of docs/metrics.md §3.2, consistent with Φ ≈ CoT_mech.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum CollisionWeighting {
     /// w_k = |F_k|·|v_k| (default): samples weigh by the power they could carry.
@@ -44,7 +44,7 @@ pub enum CollisionWeighting {
 }
 
 /// Weighted averages of the absolute angles over a period, and the collision fraction
-/// (metrics-spec §3.2). Angles in radians.
+/// (docs/metrics.md §3.2). Angles in radians.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CollisionAngles {
     /// Θ = Σ w|θ| / Σ w.
@@ -57,7 +57,7 @@ pub struct CollisionAngles {
     pub collision_fraction: f64,
 }
 
-/// Θ, Λ, Φ and CF over the samples given (metrics-spec §3.2). `fx`, `fz` are the total GRF
+/// Θ, Λ, Φ and CF over the samples given (docs/metrics.md §3.2). `fx`, `fz` are the total GRF
 /// (both feet) (N), `vx`, `vz` the CoM velocity (m/s).
 ///
 /// ```
@@ -109,7 +109,7 @@ pub fn collision_angles(
     })
 }
 
-/// Collision angles of each stride and the mean collision fraction (metrics-spec §3.2).
+/// Collision angles of each stride and the mean collision fraction (docs/metrics.md §3.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StrideCollisions {
     /// One result per stride, in the order given.
@@ -119,10 +119,10 @@ pub struct StrideCollisions {
 }
 
 /// [`collision_angles`] over each stride `[start.index, end.index)`, and their mean CF. This is
-/// the spec's default period: whole strides with the total GRF, averaged over the analysed
+/// the documented default period (docs/metrics.md §3.2): whole strides with the total GRF, averaged over the analysed
 /// strides. **UNVERIFIED**: the paper's period (stride or stance, one leg or both) and whether
 /// it averages the strides' CFs (done here) or pools their samples (call [`collision_angles`]
-/// on the whole span instead); metrics-spec §3.2, §9 item 4.
+/// on the whole span instead); docs/metrics.md §3.2, §9 item 4.
 pub fn collision_per_stride(
     fx: &[f64],
     fz: &[f64],

@@ -1,10 +1,10 @@
 //! `MetricsError`: what can be wrong with the inputs of a gait metric. Every message quotes the
-//! offending values, so a failed evaluation explains itself in a log line (metrics-spec §1).
+//! offending values, so a failed evaluation explains itself in a log line (docs/metrics.md §1).
 
 use thiserror::Error;
 
 /// Why a gait metric could not be computed. No metric panics on bad input; it returns one of
-/// these instead (metrics-spec §1, §2.4, §2.6, §3.2, §4.2).
+/// these instead (docs/metrics.md §1, §2.4, §2.6, §3.2, §4.2).
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum MetricsError {
     /// An input series has no samples.
@@ -77,7 +77,7 @@ pub enum MetricsError {
         /// Number of samples in the series.
         len: usize,
     },
-    /// A ground reaction force of zero length has no line of action (metrics-spec §2.2).
+    /// A ground reaction force of zero length has no line of action (docs/metrics.md §2.2).
     #[error("force sample {index} is zero, ({fx}, {fz}) N, and has no line of action")]
     ZeroForce {
         /// Index of the sample.
@@ -88,7 +88,7 @@ pub enum MetricsError {
         fz: f64,
     },
     /// The force lines are (nearly) parallel, so no intersection point exists
-    /// (metrics-spec §2.3, estimator B's condition-number guard, and §2.6).
+    /// (docs/metrics.md §2.3, estimator B's condition-number guard, and §2.6).
     #[error(
         "the {n} force lines are parallel: the condition number {condition:e} of their \
          projector sum exceeds {limit:e}, so the intersection point is undefined"
@@ -101,7 +101,7 @@ pub enum MetricsError {
         /// The largest condition number accepted.
         limit: f64,
     },
-    /// The measured force angles do not vary, so R² divides by zero (metrics-spec §2.6).
+    /// The measured force angles do not vary, so R² divides by zero (docs/metrics.md §2.6).
     #[error(
         "R² is undefined: the force angles do not vary (SS_tot = {ss_tot:e} over {n} samples)"
     )]
@@ -111,7 +111,7 @@ pub enum MetricsError {
         /// Number of samples.
         n: usize,
     },
-    /// The minimiser of estimator A stopped before it proved optimality (metrics-spec §2.3).
+    /// The minimiser of estimator A stopped before it proved optimality (docs/metrics.md §2.3).
     #[error(
         "the intersection-point search stopped after {iterations} iterations at \
          ({x}, {z}) m without reaching the optimum"
@@ -134,19 +134,19 @@ pub enum MetricsError {
         /// How many are needed.
         needed: usize,
     },
-    /// Every sample has |F|·|v| = 0, so the weighted stride angles are 0/0 (metrics-spec §3.2).
+    /// Every sample has |F|·|v| = 0, so the weighted stride angles are 0/0 (docs/metrics.md §3.2).
     #[error("all {n} samples have |F|·|v| = 0, so the weighted stride angles are undefined")]
     ZeroWeight {
         /// Number of samples.
         n: usize,
     },
-    /// Θ + Λ = 0: no potential collision, so the collision fraction is 0/0 (metrics-spec §3.2).
+    /// Θ + Λ = 0: no potential collision, so the collision fraction is 0/0 (docs/metrics.md §3.2).
     #[error("the collision fraction is undefined: Θ + Λ = {potential} rad")]
     ZeroPotentialCollision {
         /// Θ + Λ (rad).
         potential: f64,
     },
-    /// The body did not move forward, so a cost per distance is undefined (metrics-spec §3.2).
+    /// The body did not move forward, so a cost per distance is undefined (docs/metrics.md §3.2).
     #[error("the distance travelled is {distance} m; a cost of transport needs forward motion")]
     NoProgress {
         /// Horizontal distance travelled (m).

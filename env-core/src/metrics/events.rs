@@ -1,8 +1,8 @@
 //! Gait events: (time, vertical GRF of each foot, body weight) → contacts, touchdowns,
 //! lift-offs, heel strikes, single- and double-support windows and strides.
-//! Metrics-spec §2.1 steps 2–3 (contact threshold, single-support window of S1).
+//! docs/metrics.md §2.1 steps 2–3 (contact threshold, single-support window of S1).
 //!
-//! Conventions (metrics-spec §2.1): a foot is in contact while F_z > threshold · body weight;
+//! Conventions (docs/metrics.md §2.1): a foot is in contact while F_z > threshold · body weight;
 //! its touchdown is the first sample above the threshold and its lift-off the last. Windows are
 //! half-open sample ranges `start..end` between event samples, so consecutive phases tile the
 //! record: double support `[TD, TO_other)`, single support `[TO_other, TD_other)`.
@@ -11,10 +11,10 @@ use serde::{Deserialize, Serialize};
 
 use super::{checks, MetricsError};
 
-/// Default contact threshold: 5 % of body weight (metrics-spec §2.1 step 2, the S1 tool's value).
+/// Default contact threshold: 5 % of body weight (docs/metrics.md §2.1 step 2, the S1 tool's value).
 pub const DEFAULT_CONTACT_THRESHOLD: f64 = 0.05;
 
-/// A foot of the planar walker (metrics-spec §1: both legs in one sagittal plane).
+/// A foot of the planar walker (docs/metrics.md §1: both legs in one sagittal plane).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Foot {
     /// The left foot.
@@ -24,7 +24,7 @@ pub enum Foot {
 }
 
 impl Foot {
-    /// The contralateral foot (metrics-spec §2.1 step 3).
+    /// The contralateral foot (docs/metrics.md §2.1 step 3).
     pub fn other(self) -> Foot {
         match self {
             Foot::Left => Foot::Right,
@@ -33,7 +33,7 @@ impl Foot {
     }
 
     /// `left` for the left foot, `right` for the right one: selects a foot's signals
-    /// (metrics-spec §2.2: only the stance leg's force enters the IP).
+    /// (docs/metrics.md §2.2: only the stance leg's force enters the IP).
     pub fn pick<T>(self, left: T, right: T) -> T {
         match self {
             Foot::Left => left,
@@ -52,21 +52,21 @@ impl From<crate::body::Leg> for Foot {
     }
 }
 
-/// How contacts are detected (metrics-spec §2.1 step 2).
+/// How contacts are detected (docs/metrics.md §2.1 step 2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EventOptions {
     /// Body weight m·g (N); must be > 0.
     pub body_weight: f64,
     /// Contact threshold as a fraction of body weight (-). Default
     /// [`DEFAULT_CONTACT_THRESHOLD`] = 0.05, the value of the group's tool for force-plate data.
-    /// **UNVERIFIED**: the threshold the paper used on simulation output (metrics-spec §2.1,
+    /// **UNVERIFIED**: the threshold the paper used on simulation output (docs/metrics.md §2.1,
     /// §9 item 1). A higher value ignores light heel sliding at touchdown; a lower one reacts to
     /// smaller loads.
     pub threshold_fraction: f64,
 }
 
 impl EventOptions {
-    /// Options for a body weight (N) with the default threshold fraction (metrics-spec §2.1).
+    /// Options for a body weight (N) with the default threshold fraction (docs/metrics.md §2.1).
     pub fn new(body_weight: f64) -> Self {
         Self {
             body_weight,
@@ -74,13 +74,13 @@ impl EventOptions {
         }
     }
 
-    /// The contact threshold in newtons: `threshold_fraction · body_weight` (metrics-spec §2.1).
+    /// The contact threshold in newtons: `threshold_fraction · body_weight` (docs/metrics.md §2.1).
     pub fn threshold(&self) -> f64 {
         self.threshold_fraction * self.body_weight
     }
 }
 
-/// One gait event at a sample (metrics-spec §2.1 step 2).
+/// One gait event at a sample (docs/metrics.md §2.1 step 2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GaitEvent {
     /// The foot the event belongs to.
@@ -91,7 +91,7 @@ pub struct GaitEvent {
     pub time: f64,
 }
 
-/// A maximal run of samples in which one foot is in contact (metrics-spec §2.1 step 2).
+/// A maximal run of samples in which one foot is in contact (docs/metrics.md §2.1 step 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Contact {
     /// The foot in contact.
@@ -108,7 +108,7 @@ pub struct Contact {
 }
 
 /// A half-open sample window `start..end` of single or double support
-/// (metrics-spec §2.1 step 3).
+/// (docs/metrics.md §2.1 step 3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SupportWindow {
     /// Single support: the stance foot. Double support: the leading foot, i.e. the one that has
@@ -135,13 +135,13 @@ impl SupportWindow {
         }
     }
 
-    /// Duration `end_time − start_time` (s) of the window (metrics-spec §2.1 step 3).
+    /// Duration `end_time − start_time` (s) of the window (docs/metrics.md §2.1 step 3).
     pub fn duration(&self) -> f64 {
         self.end_time - self.start_time
     }
 }
 
-/// A stride: from a heel strike to the next heel strike of the same foot (metrics-spec §3.2
+/// A stride: from a heel strike to the next heel strike of the same foot (docs/metrics.md §3.2
 /// uses strides as the collision period).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Stride {
@@ -152,13 +152,13 @@ pub struct Stride {
 }
 
 impl Stride {
-    /// Stride time (s) (model-spec check values; metrics-spec §8).
+    /// Stride time (s) (docs/model.md §11; docs/metrics.md §8).
     pub fn duration(&self) -> f64 {
         self.end.time - self.start.time
     }
 }
 
-/// All gait events of a record, each list in time order (metrics-spec §2.1).
+/// All gait events of a record, each list in time order (docs/metrics.md §2.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GaitEvents {
     /// Contacts of both feet, ordered by their first sample.
@@ -168,7 +168,7 @@ pub struct GaitEvents {
     /// Observed lift-offs of both feet.
     pub liftoffs: Vec<GaitEvent>,
     /// Single-support windows `[TO_prev, TD_next)` of the contralateral foot, as in the S1 tool
-    /// (metrics-spec §2.1 step 3). With a flight phase instead of double support the window
+    /// (docs/metrics.md §2.1 step 3). With a flight phase instead of double support the window
     /// is clipped to the stance foot's own contact.
     pub single_support: Vec<SupportWindow>,
     /// Double-support windows `[TD, TO_other)`, labelled with the leading foot.
@@ -180,7 +180,7 @@ pub struct GaitEvents {
 impl GaitEvents {
     /// Heel strikes: the observed touchdowns. With whole-foot vertical forces a touchdown is the
     /// heel strike whenever the heel lands first, which is the Geyer–Herr model's pattern
-    /// (model-spec, check values: "the heel lands first"); metrics-spec §4.1 evaluates the MoS
+    /// (docs/model.md §11: the heel lands first); docs/metrics.md §4.1 evaluates the MoS
     /// at these instants.
     pub fn heel_strikes(&self) -> &[GaitEvent] {
         &self.touchdowns
@@ -188,10 +188,10 @@ impl GaitEvents {
 }
 
 /// Detects the gait events of a record from the vertical GRF of each foot
-/// (metrics-spec §2.1 steps 2–3).
+/// (docs/metrics.md §2.1 steps 2–3).
 ///
 /// `time` (s) must strictly increase; `fz_left`, `fz_right` (N) are the vertical ground reaction
-/// forces of the feet (`y` of model-spec), sampled with `time`.
+/// forces of the feet (`y` of docs/model.md), sampled with `time`.
 ///
 /// ```
 /// use env_core::metrics::{detect_gait_events, EventOptions, Foot};

@@ -1,12 +1,12 @@
 //! Gait analysis of a recorded walk: [`Trajectory`] + body weight → gait events from the GRF,
 //! per-stride and pooled IP/R² (estimators A and B, CoM-centred frame), collision fraction,
 //! margin of stability and steadiness, speed, step length, stride time, cadence and mechanical
-//! cost of transport. Metrics-spec §1–§4 and §8; model-spec §13 (the first seconds of a walk are
+//! cost of transport. docs/metrics.md §1–§4 and §8; docs/model.md §8.5 (the first seconds of a walk are
 //! aperiodic and are skipped).
 //!
 //! This is the adapter between the simulator's recorder and the slice functions of the sibling
 //! modules; it adds no formula of its own. The trajectory's vertical axis `y` is the metrics'
-//! `z` (metrics-spec §1).
+//! `z` (docs/metrics.md §1).
 
 use serde::{Deserialize, Serialize};
 
@@ -22,30 +22,30 @@ use crate::params::{Model, GRAVITY};
 use crate::sim::Trajectory;
 
 /// Default start of the analysis window (s): the first 5 s of a walk from the initial
-/// conditions are aperiodic (model-spec §13).
+/// conditions are aperiodic (docs/model.md §8.5).
 pub const DEFAULT_SKIP_SECONDS: f64 = 5.0;
 
-/// Choices of [`analyze`]. Every field that metrics-spec marks **UNVERIFIED** keeps the spec's
-/// default.
+/// Choices of [`analyze`]. Every field that docs/metrics.md §9 lists as **UNVERIFIED** keeps the
+/// documented default.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct AnalysisOptions {
     /// Samples before this time (s) are not analysed: no stride, phase or heel strike that
-    /// starts earlier counts. Default [`DEFAULT_SKIP_SECONDS`] (model-spec §13).
+    /// starts earlier counts. Default [`DEFAULT_SKIP_SECONDS`] (docs/model.md §8.5).
     pub skip_seconds: f64,
-    /// Contact threshold as a fraction of body weight (metrics-spec §2.1 step 2); default
+    /// Contact threshold as a fraction of body weight (docs/metrics.md §2.1 step 2); default
     /// [`DEFAULT_CONTACT_THRESHOLD`] = 0.05 (**UNVERIFIED** for simulation output).
     pub contact_threshold: f64,
     /// Part of each single-support phase entering the IP; default the whole phase
-    /// (metrics-spec §2.1 step 3, **UNVERIFIED**).
+    /// (docs/metrics.md §2.1 step 3, **UNVERIFIED**).
     pub portion: PhasePortion,
     /// Start point of estimator A relative to the CoM (m); default [`IP_START`] (§2.3).
     pub ip_start: [f64; 2],
-    /// Sample weights of the collision angles (metrics-spec §3.2, **UNVERIFIED**).
+    /// Sample weights of the collision angles (docs/metrics.md §3.2, **UNVERIFIED**).
     pub collision_weighting: CollisionWeighting,
-    /// Margin-of-stability options (metrics-spec §4.1).
+    /// Margin-of-stability options (docs/metrics.md §4.1).
     pub mos: MosOptions,
-    /// Steadiness test (metrics-spec §4.2).
+    /// Steadiness test (docs/metrics.md §4.2).
     pub steadiness: SteadinessOptions,
 }
 
@@ -79,7 +79,7 @@ impl AnalysisOptions {
 }
 
 /// Metrics of one stride, from a heel strike to the next heel strike of the same foot
-/// (metrics-spec §2.1, §3.2).
+/// (docs/metrics.md §2.1, §3.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StrideMetrics {
     /// The stride's heel strikes; `stride.start.foot` is the foot that starts it.
@@ -89,11 +89,11 @@ pub struct StrideMetrics {
     /// Mean forward CoM speed over the stride (m/s).
     pub speed_mps: f64,
     /// Estimator A's IP and R², pooled over the stride's two single-support phases (each
-    /// sample relative to its own CoM; metrics-spec §2.3–§2.4).
+    /// sample relative to its own CoM; docs/metrics.md §2.3–§2.4).
     pub ip: IpFit,
     /// Estimator B's (closed-form least squares) IP and R² over the same samples.
     pub ip_lsq: IpFit,
-    /// Collision angles and fraction over the stride with the total GRF (metrics-spec §3.2).
+    /// Collision angles and fraction over the stride with the total GRF (docs/metrics.md §3.2).
     pub collision: CollisionAngles,
 }
 
@@ -111,7 +111,7 @@ pub struct GaitMetrics {
     /// Every stride inside the window, both feet, ordered by start (left and right strides
     /// overlap by one step).
     pub strides: Vec<StrideMetrics>,
-    /// Estimator A's R², pooled over every single-support phase in the window (metrics-spec
+    /// Estimator A's R², pooled over every single-support phase in the window (docs/metrics.md
     /// §2.3–§2.4; the group's reference estimator).
     pub r2: f64,
     /// Estimator A's IP, horizontal, relative to the CoM (m).
@@ -125,39 +125,39 @@ pub struct GaitMetrics {
     /// Estimator B's IP, vertical, relative to the CoM (m).
     pub ip_lsq_z_m: f64,
     /// Mean over single-support phases of estimator A's per-phase R² (the group's tool reports
-    /// one value per contact, metrics-spec §2.1).
+    /// one value per contact, docs/metrics.md §2.1).
     pub r2_phase_mean: f64,
     /// Smallest per-phase R² of estimator A.
     pub r2_phase_min: f64,
     /// Single-support phases in the window.
     pub single_support_phases: usize,
-    /// Mean collision fraction of the strides (metrics-spec §3.2).
+    /// Mean collision fraction of the strides (docs/metrics.md §3.2).
     pub collision_fraction: f64,
-    /// Margin of stability at each heel strike in the window (metrics-spec §4.1).
+    /// Margin of stability at each heel strike in the window (docs/metrics.md §4.1).
     pub mos: Vec<MosSample>,
-    /// The judged MoS range max − min (m) (metrics-spec §4.2).
+    /// The judged MoS range max − min (m) (docs/metrics.md §4.2).
     pub mos_range_m: f64,
-    /// The steadiness criterion passed (metrics-spec §4.2).
+    /// The steadiness criterion passed (docs/metrics.md §4.2).
     pub steady: bool,
     /// Mean forward CoM speed from the first to the last heel strike of the window (m/s).
     pub speed_mps: f64,
-    /// Mean step length, ankle to ankle at heel strike (m) (metrics-spec §8).
+    /// Mean step length, ankle to ankle at heel strike (m) (docs/metrics.md §8).
     pub step_length_m: f64,
     /// Mean stride time (s).
     pub stride_time_s: f64,
     /// Cadence (steps/min).
     pub cadence_spm: f64,
     /// Mechanical cost of transport ∫|F·v| dt / (m g d) from the first to the last heel
-    /// strike (metrics-spec §3.2).
+    /// strike (docs/metrics.md §3.2).
     pub cot_mech: f64,
 }
 
-/// The body weight m·g (N) of a model, with g of model-spec §1.1.
+/// The body weight m·g (N) of a model, with g of docs/model.md §1.1.
 pub fn body_weight(model: &Model) -> f64 {
     model.body.total_mass() * GRAVITY
 }
 
-/// Analyses a recorded walk (metrics-spec §1–§4, §8). `model` gives the body weight and where
+/// Analyses a recorded walk (docs/metrics.md §1–§4, §8). `model` gives the body weight and where
 /// the ankle sits on the foot (for step lengths). Fails when the window holds no complete
 /// stride, fewer heel strikes than the steadiness test needs, or when any metric fails; the
 /// error names the window it failed in.
@@ -233,7 +233,7 @@ pub fn analyze(
     })
 }
 
-/// The GRF gait events of a recorded walk (metrics-spec §2.1), over the whole record: what
+/// The GRF gait events of a recorded walk (docs/metrics.md §2.1), over the whole record: what
 /// [`analyze`] detects before it applies its window.
 pub fn gait_events(
     trajectory: &Trajectory,
@@ -369,7 +369,7 @@ impl Columns {
         }
         let col = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..t.len()).map(f).collect() };
         let foot = &model.body;
-        // The ankle lies on the heel–ball line, `ankle_to_ball` behind the ball (model-spec §1).
+        // The ankle lies on the heel–ball line, `ankle_to_ball` behind the ball (docs/model.md §1).
         let ankle_share = foot.ankle_to_ball / foot.foot_length;
         let leg = |i: usize| -> [Vec<f64>; 4] {
             [

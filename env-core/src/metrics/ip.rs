@@ -1,9 +1,9 @@
 //! Intersection point (IP, the "virtual pivot point") and its R²: centre of pressure relative to
 //! the CoM and ground reaction force of single-support samples → the point the force lines pass
 //! closest to, and how much of the variation of the force direction "all forces point at that
-//! point" explains. Metrics-spec §2.2–§2.6 (estimators A and B, the S1/S2 tool's angle R²).
+//! point" explains. docs/metrics.md §2.2–§2.6 (estimators A and B, the S1/S2 tool's angle R²).
 //!
-//! Frame (metrics-spec §1): CoM-centred and gravity-aligned; x forward, z up. Every position in
+//! Frame (docs/metrics.md §1): CoM-centred and gravity-aligned; x forward, z up. Every position in
 //! and out of this module is relative to the instantaneous CoM.
 
 use serde::{Deserialize, Serialize};
@@ -12,19 +12,19 @@ use super::events::SupportWindow;
 use super::lad::{self, Line};
 use super::{checks, MetricsError};
 
-/// Start point of estimator A: 0.2 m above the CoM, as in the S1/S2 tool (metrics-spec §2.3).
+/// Start point of estimator A: 0.2 m above the CoM, as in the S1/S2 tool (docs/metrics.md §2.3).
 pub const IP_START: [f64; 2] = [0.0, 0.2];
 
 /// Largest condition number of Σ_k (I − u_k u_kᵀ) accepted before the force lines count as
-/// parallel and the IP as undefined (metrics-spec §2.3, estimator B's guard). Near-parallel
-/// forces with a 0.01 rad wobble (fixture S3) give about 1e4.
+/// parallel and the IP as undefined (docs/metrics.md §2.3; checked before either estimator runs).
+/// Near-parallel forces with a 0.01 rad wobble (fixtures S3, S3b) give about 2e4-4e4.
 pub const MAX_CONDITION: f64 = 1e12;
 
 /// Mean squared spread of the force angles (rad²) at or below which R² counts as 0/0
-/// (metrics-spec §2.6): angles that vary by less than 1e-12 rad are constant to rounding.
+/// (docs/metrics.md §2.6): angles that vary by less than 1e-12 rad are constant to rounding.
 const ZERO_ANGLE_VARIANCE: f64 = 1e-24;
 
-/// How the IP is estimated (metrics-spec §2.3).
+/// How the IP is estimated (docs/metrics.md §2.3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum IpMethod {
     /// Estimator A, the reference: minimise S₁(P) = Σ_k δ_k(P), the sum of *unsquared*
@@ -32,7 +32,7 @@ pub enum IpMethod {
     /// BFGS from `start`; here the convex, piecewise-linear S₁ is minimised exactly by a
     /// deterministic vertex walk, so the result is the global minimum, which BFGS reaches when
     /// the lines intersect (fixtures S1, S2, S3, S4) and may miss when they are nearly parallel
-    /// (S3b, metrics-spec §2.6). `start` (default [`IP_START`]) only breaks ties between
+    /// (S3b, docs/metrics.md §2.6). `start` (default [`IP_START`]) only breaks ties between
     /// equally good points.
     SumAbsDistance {
         /// Start point of the search, relative to the CoM (m).
@@ -50,7 +50,7 @@ impl Default for IpMethod {
     }
 }
 
-/// The angle-based R² of metrics-spec §2.4 and its two sums.
+/// The angle-based R² of docs/metrics.md §2.4 and its two sums.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AngleR2 {
     /// R² = 1 − SS_res / SS_tot; at most 1, no lower bound.
@@ -61,7 +61,7 @@ pub struct AngleR2 {
     pub ss_tot: f64,
 }
 
-/// An IP estimate and its R² (metrics-spec §2.3–§2.4).
+/// An IP estimate and its R² (docs/metrics.md §2.3–§2.4).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IpFit {
     /// Horizontal IP position relative to the CoM (m), positive forward.
@@ -78,7 +78,7 @@ pub struct IpFit {
 }
 
 /// Orientation of the line along (x, z) in [0, π]: atan2(z, x), plus π when negative
-/// (metrics-spec §2.4). A line and its reverse get the same value, so a CoP→IP direction that
+/// (docs/metrics.md §2.4). A line and its reverse get the same value, so a CoP→IP direction that
 /// points down (IP below the CoP) is compared with the upward force along the same line.
 pub fn line_orientation(x: f64, z: f64) -> f64 {
     let a = z.atan2(x);
@@ -89,12 +89,12 @@ pub fn line_orientation(x: f64, z: f64) -> f64 {
     }
 }
 
-/// Estimates the IP of the force lines and its R² (metrics-spec §2.2–§2.4).
+/// Estimates the IP of the force lines and its R² (docs/metrics.md §2.2–§2.4).
 ///
 /// `cop_x`, `cop_z` (m) are the centre of pressure relative to the CoM (the base points b_k),
 /// `force_x`, `force_z` the GRF (any unit: only directions matter). At least two samples, all
 /// finite, no zero force, and lines that are not all parallel ([`MetricsError::ParallelForces`],
-/// metrics-spec §2.6). Non-finite samples are rejected rather than skipped as the S1 tool's NaN
+/// docs/metrics.md §2.6). Non-finite samples are rejected rather than skipped as the S1 tool's NaN
 /// sums do: in simulation output they mean divergence.
 ///
 /// ```
@@ -117,7 +117,7 @@ pub fn ip_r2(
     fit(&samples(cop_x, cop_z, force_x, force_z)?, method)
 }
 
-/// The R² of metrics-spec §2.4 for a given IP (`ip_x`, `ip_z` relative to the CoM (m)) and force
+/// The R² of docs/metrics.md §2.4 for a given IP (`ip_x`, `ip_z` relative to the CoM (m)) and force
 /// samples (as in [`ip_r2`]). Fails with [`MetricsError::ZeroAngleVariance`] when the force
 /// angles do not vary (parallel forces: R² = 1 − x/0).
 pub fn r2_at(
@@ -132,7 +132,7 @@ pub fn r2_at(
     angle_r2(&samples(cop_x, cop_z, force_x, force_z)?, [ip_x, ip_z])
 }
 
-/// The ground reaction force of one leg, sampled with the CoM (metrics-spec §2.2).
+/// The ground reaction force of one leg, sampled with the CoM (docs/metrics.md §2.2).
 #[derive(Debug, Clone, Copy)]
 pub struct LegGrf<'a> {
     /// Horizontal GRF (N).
@@ -142,7 +142,7 @@ pub struct LegGrf<'a> {
     /// Horizontal CoP position in world coordinates (m).
     pub cop_x: &'a [f64],
     /// Vertical CoP position in world coordinates (m) (ground height on level ground,
-    /// metrics-spec §2.1 step 5).
+    /// docs/metrics.md §2.1 step 5).
     pub cop_z: &'a [f64],
 }
 
@@ -158,7 +158,7 @@ impl<'a> LegGrf<'a> {
     }
 }
 
-/// World-frame signals for the IP of single-support phases (metrics-spec §2.1–§2.2).
+/// World-frame signals for the IP of single-support phases (docs/metrics.md §2.1–§2.2).
 #[derive(Debug, Clone, Copy)]
 pub struct IpSignals<'a> {
     /// Horizontal CoM position (m).
@@ -188,7 +188,7 @@ impl IpSignals<'_> {
     }
 }
 
-/// The part of each single-support phase that enters the IP (metrics-spec §2.1 step 3).
+/// The part of each single-support phase that enters the IP (docs/metrics.md §2.1 step 3).
 ///
 /// **UNVERIFIED**: whether the paper trims its window (e.g. 10–90 %). The default is the whole
 /// phase, as in the S1/S2 tool.
@@ -242,7 +242,7 @@ impl PhasePortion {
     }
 }
 
-/// Options of the per-phase IP (metrics-spec §2.1, §2.3).
+/// Options of the per-phase IP (docs/metrics.md §2.1, §2.3).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct IpOptions {
     /// The estimator; default A from [`IP_START`].
@@ -252,7 +252,7 @@ pub struct IpOptions {
     pub portion: PhasePortion,
 }
 
-/// The IP of one single-support phase (metrics-spec §2.1 step 3).
+/// The IP of one single-support phase (docs/metrics.md §2.1 step 3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PhaseFit {
     /// The phase (its stance foot and full window).
@@ -261,7 +261,7 @@ pub struct PhaseFit {
     pub fit: IpFit,
 }
 
-/// IP fits per single-support phase and pooled over all of them (metrics-spec §2.1, §2.3).
+/// IP fits per single-support phase and pooled over all of them (docs/metrics.md §2.1, §2.3).
 ///
 /// **UNVERIFIED**: which one the paper's per-gait R² is ("the single support phase of one
 /// stride", paper §2). Both are given; the group's tool reports one value per contact.
@@ -274,7 +274,7 @@ pub struct IpPhases {
 }
 
 /// IP and R² of each single-support phase, using only the stance leg's force, and pooled over
-/// all phases (metrics-spec §2.1–§2.4). Only the stance leg's samples inside the windows must be
+/// all phases (docs/metrics.md §2.1–§2.4). Only the stance leg's samples inside the windows must be
 /// finite; errors inside a phase give sample indices relative to the phase's portion. `windows` are usually
 /// [`GaitEvents::single_support`](super::GaitEvents::single_support) of the steady strides.
 pub fn ip_r2_single_support(
@@ -467,7 +467,7 @@ impl NormalSum {
     }
 }
 
-/// R² of metrics-spec §2.4: θ_exp = orientation of the force, θ_mod = orientation of CoP→IP.
+/// R² of docs/metrics.md §2.4: θ_exp = orientation of the force, θ_mod = orientation of CoP→IP.
 fn angle_r2(samples: &[Sample], ip: [f64; 2]) -> Result<AngleR2, MetricsError> {
     let n = samples.len();
     let measured: Vec<f64> = samples

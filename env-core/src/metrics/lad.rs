@@ -1,5 +1,5 @@
 //! Exact minimiser of the sum of absolute distances from a point to lines in the plane
-//! (estimator A of metrics-spec §2.3): lines (unit normal n_k, offset c_k) and a start point →
+//! (estimator A of docs/metrics.md §2.3): lines (unit normal n_k, offset c_k) and a start point →
 //! the point P minimising S₁(P) = Σ_k |n_k·P − c_k|.
 //!
 //! S₁ is convex and piecewise linear, so its minimum lies on a vertex of the line arrangement

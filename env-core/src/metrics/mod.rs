@@ -1,23 +1,23 @@
 //! # Gait metrics: pure functions of recorded signals
 //!
-//! Inputs are plain slices sampled at common time stamps (SI units, metrics-spec §1: 2-D
-//! sagittal plane, x forward, z up, so the vertical axis called `y` in model-spec is `z` here);
+//! Inputs are plain slices sampled at common time stamps (SI units, docs/metrics.md §1: 2-D
+//! sagittal plane, x forward, z up, so the vertical axis called `y` in docs/model.md is `z` here);
 //! outputs are plain, serialisable structs. Nothing here knows about the simulator: the same
 //! functions serve simulated walks and force-plate data.
 //!
-//! | module | inputs → outputs | spec |
+//! | module | inputs → outputs | docs/metrics.md |
 //! |---|---|---|
-//! | [`events`] | time, vertical GRF per foot → contacts, touchdowns, lift-offs, heel strikes, single/double support, strides | metrics-spec §2.1 |
+//! | [`events`] | time, vertical GRF per foot → contacts, touchdowns, lift-offs, heel strikes, single/double support, strides | docs/metrics.md §2.1 |
 //! | [`ip`] | CoP relative to CoM, GRF → intersection point and angle R², per single-support phase and pooled | §2.2–§2.6 |
 //! | [`collision`] | total GRF, CoM velocity → collision, force and velocity angles, collision fraction | §3 |
 //! | [`stability`] | CoM position and velocity, foot points, heel strikes → margin of stability, steadiness | §4 |
 //! | [`spatiotemporal`] | events, positions, GRF, velocity → speed, step length, stride time, cadence, mechanical CoT | §3.2, §8 |
 //! | [`gait`] | a recorded [`Trajectory`](crate::sim::Trajectory) + model → all of the above per stride and over the steady window | §1–§4, §8 |
-//! | [`observer`] | model + options + callbacks → a walk reporting each stride's metrics as it completes | design.md |
+//! | [`observer`] | model + options + callbacks → a walk reporting each stride's metrics as it completes | — |
 //! | [`stepdown`] | model + options → one walk per drop height, the largest height recovered | §6 |
 //!
-//! Every choice that metrics-spec marks **UNVERIFIED** is a named option whose default is the
-//! spec's, and its documentation says so. Bad input never panics: it gives a [`MetricsError`]
+//! Every choice that docs/metrics.md §9 lists as **UNVERIFIED** is a named option with the
+//! documented default, and its documentation says so. Bad input never panics: it gives a [`MetricsError`]
 //! that quotes the offending values.
 
 mod checks;

@@ -1,7 +1,7 @@
 //! Metric callbacks while a walk runs: model + options + an observer → the walk advanced in
 //! chunks, each stride's metrics reported as soon as the stride is complete, and the episode's
-//! summary and metrics at the end (design.md "Metrics and optimisation": callbacks per CMA-ES
-//! evaluation and per RL rollout; metrics-spec §2–§4).
+//! summary and metrics at the end (callbacks per CMA-ES evaluation and per RL
+//! rollout; docs/metrics.md §2–§4).
 //!
 //! ```no_run
 //! use env_core::metrics::{simulate_with_metrics, AnalysisOptions, StrideMetrics};
@@ -41,10 +41,10 @@ pub struct Episode {
 /// Receives metrics while a walk runs. Both methods default to doing nothing; any
 /// `FnMut(&StrideMetrics)` closure is an observer of strides.
 pub trait MetricsObserver {
-    /// A stride (metrics-spec §3.2: heel strike to heel strike of one foot) was completed; called
+    /// A stride (docs/metrics.md §3.2: heel strike to heel strike of one foot) was completed; called
     /// in the order the strides end, each once.
     fn on_stride(&mut self, _stride: &StrideMetrics) {}
-    /// A completed stride's metrics failed (e.g. parallel forces, metrics-spec §2.6).
+    /// A completed stride's metrics failed (e.g. parallel forces, docs/metrics.md §2.6).
     fn on_stride_error(&mut self, _error: &MetricsError) {}
     /// The walk ended (time up or fall); called once, last.
     fn on_episode(&mut self, _episode: &Episode) {}

@@ -1,12 +1,12 @@
 //! Spatiotemporal gait measures: time, positions, gait events, GRF and CoM velocity → average
 //! speed, step lengths, step and stride times, cadence and mechanical cost of transport.
-//! Metrics-spec §3.2 (CoT_mech) and §8 (the paper's speeds and step lengths).
+//! docs/metrics.md §3.2 (CoT_mech) and §8 (the paper's speeds and step lengths).
 
 use super::events::{GaitEvent, Stride};
 use super::{checks, MetricsError};
 
 /// Average forward speed (x_end − x_start) / (t_end − t_start) (m/s) of a position track, e.g.
-/// the hip or the CoM (model-spec's check values use the hip; metrics-spec §8).
+/// the hip or the CoM (docs/model.md §11's check values use the hip; docs/metrics.md §8).
 pub fn average_speed(time: &[f64], x: &[f64]) -> Result<f64, MetricsError> {
     let n = checks::time_series(2, time, &[("x", x)])?;
     Ok((x[n - 1] - x[0]) / (time[n - 1] - time[0]))
@@ -14,8 +14,8 @@ pub fn average_speed(time: &[f64], x: &[f64]) -> Result<f64, MetricsError> {
 
 /// Step lengths (m): at each heel strike, how far the landing foot's point is ahead of the other
 /// foot's point, `x_landing − x_other` at that sample. With ankle positions this is the
-/// model-spec check value "step length (ankle to ankle at heel strike)" (0.767 m for the
-/// default gait); metrics-spec §8 compares it with the paper's 0.77–0.80 m.
+/// check value "step length (ankle to ankle at heel strike)" of docs/model.md §11 (0.767 m for the
+/// default gait); docs/metrics.md §8 compares it with the paper's 0.77–0.80 m.
 pub fn step_lengths(
     heel_strikes: &[GaitEvent],
     x_left: &[f64],
@@ -33,7 +33,7 @@ pub fn step_lengths(
 }
 
 /// Step times (s): between consecutive heel strikes of alternating feet. A pair of heel strikes
-/// of the same foot (a missed contralateral one) gives no step. Metrics-spec §8.
+/// of the same foot (a missed contralateral one) gives no step. docs/metrics.md §8.
 pub fn step_times(heel_strikes: &[GaitEvent]) -> Vec<f64> {
     heel_strikes
         .windows(2)
@@ -42,18 +42,18 @@ pub fn step_times(heel_strikes: &[GaitEvent]) -> Vec<f64> {
         .collect()
 }
 
-/// Mean stride time (s) of the strides given (metrics-spec §8).
+/// Mean stride time (s) of the strides given (docs/metrics.md §8).
 pub fn mean_stride_time(strides: &[Stride]) -> Result<f64, MetricsError> {
     let times: Vec<f64> = strides.iter().map(Stride::duration).collect();
     mean("strides", &times)
 }
 
-/// Cadence (steps/min): 60 / mean step time of [`step_times`] (metrics-spec §8).
+/// Cadence (steps/min): 60 / mean step time of [`step_times`] (docs/metrics.md §8).
 pub fn cadence(heel_strikes: &[GaitEvent]) -> Result<f64, MetricsError> {
     Ok(60.0 / mean("steps", &step_times(heel_strikes))?)
 }
 
-/// Mechanical cost of transport CoT_mech = ∫|F·v| dt / (m·g·d) (-) (metrics-spec §3.2), with
+/// Mechanical cost of transport CoT_mech = ∫|F·v| dt / (m·g·d) (-) (docs/metrics.md §3.2), with
 /// `fx`, `fz` the total GRF (N), `vx`, `vz` the CoM velocity (m/s), `body_weight` = m·g (N) and
 /// the distance d = ∫v_x dt. Both integrals use the trapezoidal rule on `time`, so the ratio
 /// does not depend on a separately sampled position. It counts positive and negative CoM work

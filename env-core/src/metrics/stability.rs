@@ -1,6 +1,6 @@
 //! Margin of stability (Hof et al. 2005) and the steadiness criterion: CoM position and
 //! velocity, foot points and heel strikes → extrapolated CoM and anterior-posterior margin at
-//! each heel strike → whether the margin has settled. Metrics-spec §4.
+//! each heel strike → whether the margin has settled. docs/metrics.md §4.
 
 use serde::{Deserialize, Serialize};
 
@@ -8,7 +8,7 @@ use super::events::{Foot, GaitEvent};
 use super::{checks, MetricsError};
 
 /// Which point of the newly landed foot bounds the base of support at heel strike
-/// (metrics-spec §4.1).
+/// (docs/metrics.md §4.1).
 ///
 /// **UNVERIFIED**: the paper's choice. The default is the heel, the contact point of the landing
 /// foot in a heel/ball model; at that instant the landing foot's CoP is also at its heel.
@@ -21,7 +21,7 @@ pub enum BosPoint {
     Toe,
 }
 
-/// Options of the margin of stability (metrics-spec §4.1).
+/// Options of the margin of stability (docs/metrics.md §4.1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MosOptions {
     /// Pendulum length l (m) of ω₀ = √(g/l). Default 1.0 m, the Geyer–Herr leg (thigh 0.5 m +
@@ -45,23 +45,23 @@ impl Default for MosOptions {
 }
 
 impl MosOptions {
-    /// ω₀ = √(g/l) (1/s); 3.13209 for the defaults (metrics-spec §4.1).
+    /// ω₀ = √(g/l) (1/s); 3.13209 for the defaults (docs/metrics.md §4.1).
     pub fn omega0(&self) -> f64 {
         (self.gravity / self.leg_length).sqrt()
     }
 }
 
-/// Extrapolated centre of mass XcoM = x + v/ω₀ (m) (Hof et al. 2005; metrics-spec §4.1).
+/// Extrapolated centre of mass XcoM = x + v/ω₀ (m) (Hof et al. 2005; docs/metrics.md §4.1).
 pub fn extrapolated_com(x: f64, v: f64, omega0: f64) -> f64 {
     x + v / omega0
 }
 
 /// Anterior-posterior margin of stability b = x_BoS − XcoM (m); positive when the XcoM is behind
-/// the base-of-support boundary (metrics-spec §4.1).
+/// the base-of-support boundary (docs/metrics.md §4.1).
 ///
 /// ```
 /// use env_core::metrics::{margin_of_stability, MosOptions};
-/// // The worked example of metrics-spec §4.1: l = 1 m, x = 0.10 m, v = 1.30 m/s, heel at 0.62 m.
+/// // The worked example of docs/metrics.md §4.1: l = 1 m, x = 0.10 m, v = 1.30 m/s, heel at 0.62 m.
 /// let b = margin_of_stability(0.10, 1.30, 0.62, MosOptions::default().omega0());
 /// assert!((b - 0.10494).abs() < 1e-5);
 /// ```
@@ -70,7 +70,7 @@ pub fn margin_of_stability(x: f64, v: f64, bos_x: f64, omega0: f64) -> f64 {
 }
 
 /// Horizontal positions of one foot's contact points (m), sampled with the CoM
-/// (metrics-spec §4.1: candidates for the base-of-support boundary).
+/// (docs/metrics.md §4.1: candidates for the base-of-support boundary).
 #[derive(Debug, Clone, Copy)]
 pub struct FootPoints<'a> {
     /// Heel contact point.
@@ -88,7 +88,7 @@ impl<'a> FootPoints<'a> {
     }
 }
 
-/// Signals for the margin of stability at heel strikes (metrics-spec §4.1).
+/// Signals for the margin of stability at heel strikes (docs/metrics.md §4.1).
 #[derive(Debug, Clone, Copy)]
 pub struct MosSignals<'a> {
     /// Horizontal CoM position (m).
@@ -101,7 +101,7 @@ pub struct MosSignals<'a> {
     pub right: FootPoints<'a>,
 }
 
-/// The margin of stability at one heel strike (metrics-spec §4.1).
+/// The margin of stability at one heel strike (docs/metrics.md §4.1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MosSample {
     /// The heel strike (its foot is the newly landed one).
@@ -113,7 +113,7 @@ pub struct MosSample {
 }
 
 /// The anterior-posterior margin of stability at each heel strike, bounded by the chosen point of
-/// the newly landed foot (metrics-spec §4.1).
+/// the newly landed foot (docs/metrics.md §4.1).
 pub fn mos_at_heel_strikes(
     signals: &MosSignals<'_>,
     heel_strikes: &[GaitEvent],
@@ -154,12 +154,12 @@ pub fn mos_at_heel_strikes(
         .collect()
 }
 
-/// Default number of consecutive heel strikes of the steadiness test: 6 **\[paper\]** (metrics-spec §4.2).
+/// Default number of consecutive heel strikes of the steadiness test: 6 **\[paper\]** (docs/metrics.md §4.2).
 pub const STEADY_HEEL_STRIKES: usize = 6;
-/// Default largest MoS range of a steady gait: 0.75 cm **\[paper\]** (metrics-spec §4.2).
+/// Default largest MoS range of a steady gait: 0.75 cm **\[paper\]** (docs/metrics.md §4.2).
 pub const STEADY_MAX_RANGE: f64 = 0.0075;
 
-/// Whether heel strikes of both feet form one sequence (metrics-spec §4.2).
+/// Whether heel strikes of both feet form one sequence (docs/metrics.md §4.2).
 /// **UNVERIFIED**; default [`Pooling::Pooled`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum Pooling {
@@ -170,7 +170,7 @@ pub enum Pooling {
     PerFoot,
 }
 
-/// Which run of consecutive heel strikes is judged (metrics-spec §4.2).
+/// Which run of consecutive heel strikes is judged (docs/metrics.md §4.2).
 /// **UNVERIFIED**; default [`WindowChoice::Last`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum WindowChoice {
@@ -181,7 +181,7 @@ pub enum WindowChoice {
     AnyConsecutive,
 }
 
-/// Options of the steadiness test (metrics-spec §4.2).
+/// Options of the steadiness test (docs/metrics.md §4.2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SteadinessOptions {
     /// Consecutive heel strikes judged together; default [`STEADY_HEEL_STRIKES`] = 6.
@@ -207,22 +207,22 @@ impl Default for SteadinessOptions {
     }
 }
 
-/// The outcome of the steadiness test (metrics-spec §4.2).
+/// The outcome of the steadiness test (docs/metrics.md §4.2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Steadiness {
     /// `range < max_range`.
     pub steady: bool,
-    /// The judged MoS range max − min (m) (stage 2 of the staged cost adds it, metrics-spec
+    /// The judged MoS range max − min (m) (stage 2 of the staged cost adds it, docs/metrics.md
     /// §5.2).
     pub range: f64,
 }
 
 /// Judges whether the margin of stability has settled: max − min of the MoS over
-/// `heel_strikes` consecutive heel strikes below `max_range` (metrics-spec §4.2).
+/// `heel_strikes` consecutive heel strikes below `max_range` (docs/metrics.md §4.2).
 ///
 /// ```
 /// use env_core::metrics::steadiness_of_values;
-/// // The example of metrics-spec §4.2: range 0.0038 m passes.
+/// // The example of docs/metrics.md §4.2: range 0.0038 m passes.
 /// let mos = [0.0621, 0.0648, 0.0633, 0.0659, 0.0640, 0.0655];
 /// let s = steadiness_of_values(&mos, &Default::default())?;
 /// assert!(s.steady && (s.range - 0.0038).abs() < 1e-12);
@@ -241,7 +241,7 @@ pub fn steadiness_of_values(
 }
 
 /// [`steadiness_of_values`] for heel-strike samples in time order, pooled or per foot as
-/// `options.pooling` says (metrics-spec §4.2).
+/// `options.pooling` says (docs/metrics.md §4.2).
 pub fn steadiness(
     samples: &[MosSample],
     options: &SteadinessOptions,

@@ -1,7 +1,7 @@
 //! Step-down robustness protocol: model + options → one walk per drop height h = 1, 2, … cm, each
 //! with the ground lowered by h beyond an edge placed at a fixed gait event after steady walking
 //! → which heights the walker recovered from, and the largest before the first failure.
-//! Metrics-spec §6 (Haeufle et al. 2018; Schreff et al. 2022: the reflex model recovers 3 cm).
+//! docs/metrics.md §6 (Haeufle et al. 2018; Schreff et al. 2022: the reflex model recovers 3 cm).
 //!
 //! Trials are independent walks and run in parallel (rayon); results come back in height order
 //! and each trial is deterministic, so the report does not depend on the thread count.
@@ -14,7 +14,7 @@ use crate::error::ModelError;
 use crate::sim::{FallReason, StepDownAt, Terrain};
 use crate::{Model, SimOptions, Status, Walker};
 
-/// Options of the protocol (metrics-spec §6).
+/// Options of the protocol (docs/metrics.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct StepDownOptions {
@@ -23,14 +23,14 @@ pub struct StepDownOptions {
     /// Height increment (m); default 0.01 **\[paper\]**.
     pub increment: f64,
     /// The edge is placed at `leg`'s first touchdown after this time (s); default 10 s, when the
-    /// default gait has long been steady (model-spec §13; metrics-spec §6 step 2).
+    /// default gait has long been steady (docs/model.md §8.5; docs/metrics.md §6 step 2).
     pub drop_after_s: f64,
     /// The leg whose touchdown places the edge; the other leg meets the drop (default left).
     pub leg: Leg,
     /// Gap between that foot's toe and the edge (m); default 0.05.
     pub margin: f64,
     /// Walking time after the edge is placed that counts as recovered (s); default 10 s
-    /// (**UNVERIFIED**: the walk-on criterion, metrics-spec §6 step 3).
+    /// (**UNVERIFIED**: the walk-on criterion, docs/metrics.md §6 step 3).
     pub walk_on_s: f64,
 }
 
@@ -102,7 +102,7 @@ pub struct StepDownReport {
     /// The smallest height that was not recovered (m), if any.
     pub first_failure_m: Option<f64>,
     /// Heights above the first failure that were recovered anyway: the result need not be
-    /// monotonic (metrics-spec §6 step 4).
+    /// monotonic (docs/metrics.md §6 step 4).
     pub recovered_above_failure_m: Vec<f64>,
     /// Every trial, in height order.
     pub trials: Vec<StepDownTrial>,
@@ -112,7 +112,7 @@ pub struct StepDownReport {
     pub wall_seconds: f64,
 }
 
-/// Runs the step-down protocol of metrics-spec §6 for `model` with `sim` (whose terrain is
+/// Runs the step-down protocol of docs/metrics.md §6 for `model` with `sim` (whose terrain is
 /// replaced; nothing is recorded). All heights up to `max_height` are tried, in parallel.
 pub fn stepdown(
     model: &Model,
@@ -154,7 +154,7 @@ pub fn stepdown(
 /// step for this long has stopped walking.
 const EDGE_WAIT_S: f64 = 5.0;
 
-/// One walk with a drop of `height` (metrics-spec §6 step 3).
+/// One walk with a drop of `height` (docs/metrics.md §6 step 3).
 fn trial(
     model: &Model,
     sim: &SimOptions,

@@ -1,5 +1,5 @@
 //! The files of an optimisation run: the gait archive (JSON lines), the per-generation log
-//! (CSV) and the checkpoint (JSON). Design.md "Metrics and optimisation"; the paper "saved
+//! (CSV) and the checkpoint (JSON). The paper "saved
 //! intermediate results to collect viable gaits".
 //!
 //! **Checkpoints are re-derived, not dumped.** A [`Checkpoint`] holds the run's settings and

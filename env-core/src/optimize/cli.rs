@@ -45,7 +45,7 @@ pub struct OptimizeArgs {
     /// Seed, threads, walk length, quiet.
     #[command(flatten)]
     pub common: RunArgs,
-    /// Start of the analysis window (s); the first seconds are aperiodic (model-spec §13).
+    /// Start of the analysis window (s); the first seconds are aperiodic (docs/model.md §8.5).
     #[arg(long, default_value_t = DEFAULT_SKIP_SECONDS)]
     pub skip: f64,
     /// Initial step size in normalised coordinates (fraction of each parameter's range).
@@ -55,7 +55,7 @@ pub struct OptimizeArgs {
     #[arg(long)]
     pub lambda: Option<usize>,
     /// Comma-separated reflex parameters to optimise (default: the 12 hip parameters of
-    /// model-spec §9.4, UNVERIFIED).
+    /// docs/model.md §9.4, UNVERIFIED).
     #[arg(long, value_delimiter = ',')]
     pub optimize: Option<Vec<String>>,
     /// Stage-2 speed window LO,HI (m/s): steady walks outside it count as unsteady.

@@ -1,6 +1,6 @@
-//! CMA-ES, the covariance matrix adaptation evolution strategy (metrics-spec §7).
+//! CMA-ES, the covariance matrix adaptation evolution strategy (docs/metrics.md §7).
 //!
-//! The shape follows pycma (`shared/docs/style.md` §4): [`StrategyParams`] holds the fixed
+//! The shape follows pycma's `purecma`: [`StrategyParams`] holds the fixed
 //! parameters computed once from n and λ, [`CmaesState`] the changing ones (mean, σ, the paths
 //! p_σ and p_c, C and its lazily refreshed eigendecomposition, counters). The loop is
 //! ask/tell:
@@ -24,7 +24,7 @@
 //!
 //! or, in one call with parallel evaluation and optional IPOP restarts, [`minimize`].
 //!
-//! Decisions where the spec leaves room:
+//! Decisions where the algorithm's description leaves room:
 //! * **Ranking.** Only the order of the f-values matters. The sort is stable (ties keep the
 //!   candidate order, as purecma's `argsort`) and NaN ranks last, after +∞, so a failed
 //!   evaluation is simply the worst. A generation of NaN only is rejected
@@ -58,9 +58,9 @@ use termination::FitnessHistory;
 /// Options of a single CMA-ES run besides the strategy parameters.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CmaesOptions {
-    /// Stopping criteria (metrics-spec §7.3).
+    /// Stopping criteria (docs/metrics.md §7.3).
     pub termination: TerminationOptions,
-    /// Optional box bounds, handled by a transform (metrics-spec §7.3, [`BoxBounds`]).
+    /// Optional box bounds, handled by a transform (docs/metrics.md §7.3, [`BoxBounds`]).
     pub bounds: Option<BoxBounds>,
 }
 
@@ -135,7 +135,7 @@ impl Eigen {
         }
     }
 
-    /// Eigendecomposition of the symmetric `c` (metrics-spec §7.1 step 9).
+    /// Eigendecomposition of the symmetric `c` (docs/metrics.md §7.1 step 9).
     fn of(c: &DMatrix<f64>, iteration: usize, evaluation: usize) -> Result<Self, CmaesError> {
         let n = c.nrows();
         if let Some((k, &value)) = c.iter().enumerate().find(|(_, v)| !v.is_finite()) {
@@ -170,7 +170,7 @@ impl Eigen {
     }
 }
 
-/// The changing state of a CMA-ES run (metrics-spec §7.1): mean m, step size σ, evolution
+/// The changing state of a CMA-ES run (docs/metrics.md §7.1): mean m, step size σ, evolution
 /// paths p_σ and p_c, covariance C = B D² Bᵀ, counters, best solution and f-value histories.
 #[derive(Clone, Debug)]
 pub struct CmaesState {
@@ -249,7 +249,7 @@ impl CmaesState {
     }
 
     /// Samples λ candidates x_k = m + σ B D z_k with z_k ~ N(0, I) drawn from `source`
-    /// (metrics-spec §7.1 step 1), candidate-major.
+    /// (docs/metrics.md §7.1 step 1), candidate-major.
     ///
     /// `source` is any [`rand::Rng`] or another [`NormalSource`].
     pub fn ask<S: NormalSource + ?Sized>(&self, source: &mut S) -> Generation {
@@ -261,7 +261,7 @@ impl CmaesState {
     }
 
     /// As [`ask`](CmaesState::ask) with the standard-normal vectors z_k given, e.g. deviates
-    /// recorded from purecma (metrics-spec §7.4 step 2).
+    /// recorded from purecma (docs/metrics.md §7.4 step 2).
     ///
     /// # Errors
     /// [`CmaesError::DeviateCount`], [`CmaesError::DeviateDimension`],
@@ -314,7 +314,7 @@ impl CmaesState {
         }
     }
 
-    /// Updates mean, paths, C and σ from the f-values of `generation` (metrics-spec §7.1
+    /// Updates mean, paths, C and σ from the f-values of `generation` (docs/metrics.md §7.1
     /// steps 2–9).
     ///
     /// # Arguments

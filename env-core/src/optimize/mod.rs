@@ -1,12 +1,12 @@
-//! Black-box optimisation of the controller parameters (metrics-spec §5, §7; paper Methods).
+//! Black-box optimisation of the controller parameters (docs/metrics.md §5, §7; paper Methods).
 //!
-//! | module | inputs → outputs | spec |
+//! | module | inputs → outputs | docs/metrics.md |
 //! |---|---|---|
-//! | [`cmaes`] | ask/tell CMA-ES: pycma-style stopping rules, box-bound transform, IPOP, rayon [`cmaes::minimize`] | metrics-spec §7 |
+//! | [`cmaes`] | ask/tell CMA-ES: pycma-style stopping rules, box-bound transform, IPOP, rayon [`cmaes::minimize`] | docs/metrics.md §7 |
 //! | [`test_functions`] | the usual benchmark objectives | §7.4 |
 //! | [`objective`] | a walk's fall/steadiness/metrics → staged cost (survive → steady → task) | §5.2, §4.2, paper eqs. 1–2 |
-//! | [`space`] | named reflex parameters ↔ normalised CMA-ES coordinates | model-spec §9.4, metrics-spec §7.3 |
-//! | [`archive`] | steady gaits (JSON lines), checkpoint (re-derived by replay), log | design.md |
+//! | [`space`] | named reflex parameters ↔ normalised CMA-ES coordinates | docs/model.md §9.4, docs/metrics.md §7.3 |
+//! | [`archive`] | steady gaits (JSON lines), checkpoint (re-derived by replay), log | — |
 //! | [`run`] | settings → generations in parallel → files in a run directory | §5, §7 |
 //! | [`cli`] | `vpp optimize` options → run settings, thread pool, progress lines (shared with `vpp-bridge optimize`) | — |
 //! | [`reproduce`] | the study: default gait, both runs, step-down and CF of archived gaits → summary | paper Results, §6 |

@@ -1,5 +1,5 @@
 //! The staged objective: a walk's outcome (fall, steadiness, gait metrics) → one scalar cost J
-//! for CMA-ES. Metrics-spec §5.2 (Song & Geyer style survive → steady → task), §4.2 (the
+//! for CMA-ES. docs/metrics.md §5.2 (Song & Geyer style survive → steady → task), §4.2 (the
 //! steadiness test), paper eqs. (1) and (2).
 //!
 //! | stage | fails when | cost |
@@ -8,8 +8,8 @@
 //! | 2 steady | no metrics, MoS range ≥ 0.75 cm (§4.2), or speed outside the optional window | K₂ + min(ΔMoS + Δv, 999) ∈ [1000, 1999] |
 //! | 3 task | — | clip(J₃, −1000, 999) |
 //!
-//! with K₁ = [`K_SURVIVE`] = 2000 > K₂ = [`K_STEADY`] = 1000 > sup J₃ = 999 (the constants
-//! metrics-spec §5.2 suggests). So any walk that fails stage s scores worse than every walk
+//! with K₁ = [`K_SURVIVE`] = 2000 > K₂ = [`K_STEADY`] = 1000 > sup J₃ = 999 (docs/metrics.md
+//! §5.2). So any walk that fails stage s scores worse than every walk
 //! that passes it, and the clip keeps an unbounded task term (R² has no lower bound) from
 //! outranking an earlier stage. A fall scores by the time left, a gradient toward walking
 //! longer. "No metrics" (e.g. too few heel strikes after the skipped start) counts as not
@@ -24,18 +24,18 @@ use crate::metrics::{analyze, AnalysisOptions, GaitMetrics};
 use crate::sim::FallReason;
 use crate::{Model, SimOptions, Status, Walker};
 
-/// Offset of a fall (stage 1 failed), metrics-spec §5.2.
+/// Offset of a fall (stage 1 failed), docs/metrics.md §5.2.
 pub const K_SURVIVE: f64 = 2000.0;
-/// Offset of a walk that survived but is not steady (stage 2 failed), metrics-spec §5.2.
+/// Offset of a walk that survived but is not steady (stage 2 failed), docs/metrics.md §5.2.
 pub const K_STEADY: f64 = 1000.0;
-/// Lower clip of the task term (metrics-spec §5.2).
+/// Lower clip of the task term (docs/metrics.md §5.2).
 pub const TASK_MIN: f64 = -1000.0;
-/// Upper clip of the task term, below [`K_STEADY`] (metrics-spec §5.2).
+/// Upper clip of the task term, below [`K_STEADY`] (docs/metrics.md §5.2).
 pub const TASK_MAX: f64 = 999.0;
 /// Span of the fall term: a fall at t = 0 costs `K_SURVIVE + FALL_SPAN`.
 pub const FALL_SPAN: f64 = 1000.0;
 
-/// The stage-3 task (design.md "Metrics and optimisation").
+/// The stage-3 task (docs/metrics.md §5.2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "task")]
 pub enum Task {
@@ -51,7 +51,7 @@ pub enum Task {
         /// Target speed v_tgt (m/s).
         target_speed: f64,
     },
-    /// Efficiency: J₃ = mechanical cost of transport (metrics-spec §3.2).
+    /// Efficiency: J₃ = mechanical cost of transport (docs/metrics.md §3.2).
     Cot,
 }
 
@@ -95,7 +95,7 @@ impl Task {
     }
 }
 
-/// Which R² enters the task (metrics-spec §2.3).
+/// Which R² enters the task (docs/metrics.md §2.3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum R2Estimator {
@@ -112,14 +112,14 @@ pub enum R2Estimator {
 pub struct ObjectiveOptions {
     /// Stage-3 task; default [`Task::MinR2`].
     pub task: Task,
-    /// Simulated time T_sim (s); default 20 s (metrics-spec §5.2, **UNVERIFIED**).
+    /// Simulated time T_sim (s); default 20 s (docs/metrics.md §5.2, **UNVERIFIED**).
     pub sim_seconds: f64,
-    /// Gait analysis (skip of the aperiodic start, steadiness test of metrics-spec §4.2).
+    /// Gait analysis (skip of the aperiodic start, steadiness test of docs/metrics.md §4.2).
     pub analysis: AnalysisOptions,
     /// R² estimator of the task; default estimator A.
     pub estimator: R2Estimator,
     /// Optional stage-2 speed window [lo, hi] (m/s): a steady walk outside it fails stage 2
-    /// (metrics-spec §5.2 allows such a window; the paper's is **UNVERIFIED**). Default none.
+    /// (docs/metrics.md §5.2 allows such a window; the paper's is **UNVERIFIED**). Default none.
     pub speed_window: Option<[f64; 2]>,
 }
 
@@ -163,7 +163,7 @@ impl ObjectiveOptions {
 /// The headline metrics of a walk (a compact [`GaitMetrics`], what the archive stores).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMetrics {
-    /// R² of the chosen estimator, pooled over the window (metrics-spec §2.4).
+    /// R² of the chosen estimator, pooled over the window (docs/metrics.md §2.4).
     pub r2: f64,
     /// Estimator A's pooled R².
     pub r2_a: f64,
@@ -177,11 +177,11 @@ pub struct EpisodeMetrics {
     pub step_length_m: f64,
     /// Mean stride time (s).
     pub stride_time_s: f64,
-    /// Mean collision fraction (metrics-spec §3.2).
+    /// Mean collision fraction (docs/metrics.md §3.2).
     pub collision_fraction: f64,
     /// Mechanical cost of transport.
     pub cot_mech: f64,
-    /// MoS range over the judged heel strikes (m, metrics-spec §4.2).
+    /// MoS range over the judged heel strikes (m, docs/metrics.md §4.2).
     pub mos_range_m: f64,
     /// The steadiness test passed.
     pub steady: bool,
@@ -250,7 +250,7 @@ pub struct Score {
     pub task_term: Option<f64>,
 }
 
-/// The staged cost of `outcome` (metrics-spec §5.2; see the module table).
+/// The staged cost of `outcome` (docs/metrics.md §5.2; see the module table).
 ///
 /// Non-finite metrics are treated as failing the stage they belong to: a NaN MoS range counts as
 /// the worst unsteady walk, a NaN task term as the worst steady one ([`TASK_MAX`]).

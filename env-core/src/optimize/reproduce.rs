@@ -1,6 +1,6 @@
 //! The study in one call: the default gait, the two optimisation runs (non-IP, paper eq. 1; IP,
 //! eq. 2), step-down robustness and collision fraction of the archived gaits → `summary.json`
-//! with the paper's table and the data of its Fig. 4. Paper Methods and Results; metrics-spec
+//! with the paper's table and the data of its Fig. 4. Paper Methods and Results; docs/metrics.md
 //! §5 (objective), §6 (step-down), §3 (collision fraction).
 //!
 //! Choices (the paper leaves them open):
@@ -92,7 +92,7 @@ pub struct ReproduceOptions {
     pub sim_seconds: f64,
     /// Target speed of the IP run (paper: 1.25 m/s).
     pub target_speed: f64,
-    /// The step-down protocol (metrics-spec §6).
+    /// The step-down protocol (docs/metrics.md §6).
     pub stepdown: StepDownOptions,
 }
 

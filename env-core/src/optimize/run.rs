@@ -1,6 +1,6 @@
 //! An optimisation run: settings → CMA-ES generations, each evaluated in parallel with the
 //! staged objective → archive of steady gaits, log, checkpoint and best model in a directory.
-//! Metrics-spec §5.2 (objective) and §7 (CMA-ES); paper Methods (12 parameters from the
+//! docs/metrics.md §5.2 (objective) and §7 (CMA-ES); paper Methods (12 parameters from the
 //! defaults, two runs with eqs. 1 and 2).
 //!
 //! ```no_run
@@ -53,7 +53,7 @@ pub const DEFAULT_SIGMA0: f64 = 0.02;
 pub struct RunConfig {
     /// The staged objective.
     pub objective: ObjectiveOptions,
-    /// Names of the optimised reflex parameters; default [`HIP_PARAMETERS`] (model-spec §9.4,
+    /// Names of the optimised reflex parameters; default [`HIP_PARAMETERS`] (docs/model.md §9.4,
     /// **UNVERIFIED**).
     pub params: Vec<String>,
     /// The start point and the values of every parameter not optimised; default the GH2010
@@ -216,7 +216,7 @@ impl GenerationReport {
     }
 }
 
-/// Receives each generation as it completes (design.md: per-generation metric callbacks).
+/// Receives each generation as it completes (per-generation metric callbacks).
 /// Any `FnMut(&GenerationReport)` closure is an observer.
 pub trait GenerationObserver {
     /// Generation `report.generation` was evaluated and told; `candidates` are its results in
@@ -376,7 +376,7 @@ impl Optimizer {
         self.best.as_ref()
     }
 
-    /// Why the run is over: the generation budget, or the CMA-ES stopping rules (metrics-spec
+    /// Why the run is over: the generation budget, or the CMA-ES stopping rules (docs/metrics.md
     /// §7.3). Empty while it goes on.
     pub fn stop(&self) -> Vec<String> {
         let mut why: Vec<String> = self.es.stop().iter().map(|t| format!("{t:?}")).collect();

@@ -1,10 +1,10 @@
 //! The optimised parameters: a named subset of [`ReflexParams`] ↔ normalised CMA-ES
-//! coordinates. Model-spec §9.4 (the paper optimised 12 control parameters but does not list
-//! them); metrics-spec §7.3 (box bounds by the pycma transform).
+//! coordinates. docs/model.md §9.4 (the paper optimised 12 control parameters but does not list
+//! them); docs/metrics.md §7.3 (box bounds by the pycma transform).
 //!
 //! Coordinate i is u_i = (p_i − lo_i)/(hi_i − lo_i) with [lo_i, hi_i] = `ReflexParams::BOUNDS`,
-//! so every coordinate lives in [0, 1] and one σ fits all (the raw values span four orders of
-//! magnitude: θ_ref ≈ 0.1 rad, G_HAMHFL = 4). The CMA-ES runs with [`BoxBounds`] [0, 1]ⁿ, so
+//! so every coordinate lives in [0, 1] and one σ fits all (the raw defaults of the hip
+//! parameters span two orders of magnitude, from 0.05 to 4). The CMA-ES runs with [`BoxBounds`] [0, 1]ⁿ, so
 //! every candidate maps back to a parameter inside its bounds.
 
 use serde::{Deserialize, Serialize};
@@ -13,9 +13,9 @@ use super::cmaes::BoxBounds;
 use super::OptimizeError;
 use crate::params::{Model, ReflexParams};
 
-/// The default optimised set: the 12 hip-muscle control parameters of model-spec §9.4
+/// The default optimised set: the 12 hip-muscle control parameters of docs/model.md §9.4
 /// (stance: k_p, k_d, θ_ref, S0_BAL, ΔS; swing: G_HFL, l_off,HFL, k_lean, G_HAMHFL, l_off,HAM,
-/// G_HAM, G_GLU). **UNVERIFIED**: model-spec's most plausible reading of the paper's "12 model
+/// G_HAM, G_GLU). **UNVERIFIED**: docs/model.md §9.4's most plausible reading of the paper's "12 model
 /// control parameters", which the paper does not list.
 pub const HIP_PARAMETERS: [&str; 12] = [
     "k_p",

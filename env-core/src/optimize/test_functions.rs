@@ -1,5 +1,5 @@
 //! Standard test objectives for optimisers (as pycma's `cma.ff`), used by the tests, the
-//! `cmaes_budgets` example and metrics-spec §7.4's reference numbers.
+//! `cmaes_budgets` example and docs/metrics.md §7.4's reference numbers.
 //!
 //! ```
 //! use env_core::optimize::test_functions::{rosenbrock, sphere};
@@ -25,7 +25,7 @@ pub fn ellipsoid(x: &[f64]) -> f64 {
     weighted_squares(x, denominator)
 }
 
-/// Σ 1e6^{i/n} x_i², the ellipsoid of the `cmaes` crate's tests (metrics-spec §7.4 step 5).
+/// Σ 1e6^{i/n} x_i², the ellipsoid of the `cmaes` crate's tests (docs/metrics.md §7.4 step 5).
 pub fn ellipsoid_cmaes_crate(x: &[f64]) -> f64 {
     weighted_squares(x, x.len() as f64)
 }

@@ -1,9 +1,9 @@
 //! One derivative evaluation and the integration schemes.
 //!
-//! Pipeline per evaluation (design.md, MuJoCo's order): kinematics → contact forces → MTU
+//! Pipeline per evaluation (MuJoCo's order): kinematics → contact forces → MTU
 //! geometry → muscle contraction → joint torques and soft limits → sheet forces → equations of
 //! motion. Discrete states (friction modes, contact flags, stimulations) are inputs and stay fixed
-//! inside a step; they change only between steps (spec §7.3).
+//! inside a step; they change only between steps (docs/model.md §7.3).
 
 use nalgebra::{SVector, Vector2};
 
@@ -106,7 +106,7 @@ impl Plant {
         }
     }
 
-    /// Soft-limit bounds (lower, upper) of a limited coordinate (spec §3.1).
+    /// Soft-limit bounds (lower, upper) of a limited coordinate (docs/model.md §3.1).
     pub(crate) fn limit_bounds(&self, c: usize) -> (Option<f64>, Option<f64>) {
         let l = &self.model.limits;
         match c {
@@ -161,7 +161,7 @@ pub struct LimitTerms {
     pub stiffness: VecQ,
 }
 
-/// The coordinates that have soft limits (spec §3.1): ankle, knee, hip of each leg.
+/// The coordinates that have soft limits (docs/model.md §3.1): ankle, knee, hip of each leg.
 pub const LIMITED: [usize; 6] = [
     coord::ANKLE_L,
     coord::KNEE_L,
@@ -171,7 +171,7 @@ pub const LIMITED: [usize; 6] = [
     coord::HIP_R,
 ];
 
-/// Soft-limit torque (spec §3.2) with its damping and stiffness for the implicit solve.
+/// Soft-limit torque (docs/model.md §3.2) with its damping and stiffness for the implicit solve.
 pub(crate) fn limit_torque(
     phi: f64,
     rate: f64,
@@ -226,7 +226,7 @@ impl Plant {
         let mut stiffness = VecQ::zeros();
         let mut limit = LimitTerms::default();
 
-        // Contact (spec §2).
+        // Contact (docs/model.md §2).
         let mut contact_force = [Vector2::zeros(); 4];
         for (k, point) in Point::CONTACTS
             .iter()
@@ -238,7 +238,7 @@ impl Plant {
             force += kin.jac(*point).transpose() * f;
         }
 
-        // Muscles (spec §4-§5) and joint soft limits (spec §3).
+        // Muscles (docs/model.md §4-§5) and joint soft limits (docs/model.md §3).
         let mut lce_rate = [0.0; NM];
         let mut mtu_force = [0.0; NM];
         let mut mtu_length = [0.0; NM];
@@ -278,7 +278,7 @@ impl Plant {
             }
         }
 
-        // Thigh sheets (spec §1.3): F = −k·s·(1 + sgn(s)·ṡ/v_max), unclipped.
+        // Thigh sheets (docs/model.md §1.3): F = −k·s·(1 + sgn(s)·ṡ/v_max), unclipped.
         let mass = self.skeleton.mass_matrix(&kin);
         if !self.rigid_thighs() {
             for leg in Leg::BOTH {
@@ -306,7 +306,7 @@ impl Plant {
     }
 
     /// Load signal per leg before filtering (m of sheet compression): the sheet coordinate, or for
-    /// rigid thighs the constraint force on the locked coordinate over k_p (spec §6.3).
+    /// rigid thighs the constraint force on the locked coordinate over k_p (docs/model.md §6.3).
     /// The accelerations (one more factorisation) are needed only for rigid thighs; `None` if
     /// the mass matrix is not positive definite there.
     pub fn load_signal(&self, x: &StateVec, ev: &Evaluation) -> Option<[f64; 2]> {
@@ -385,7 +385,7 @@ pub fn locked_coordinates(plant: &Plant) -> &'static [usize] {
     }
 }
 
-/// Activation dynamics `dA/dt = (S − A)/τ` (spec §5.3).
+/// Activation dynamics `dA/dt = (S − A)/τ` (docs/model.md §5.3).
 pub(crate) fn activation_rate(plant: &Plant, x: &StateVec, stim: &[f64; NM]) -> [f64; NM] {
     let tau = plant.model.muscles.tau;
     core::array::from_fn(|k| (stim[k] - x[ACT + k]) / tau)

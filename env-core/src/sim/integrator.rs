@@ -1,13 +1,15 @@
 //! Integration schemes: (state, evaluation at its start, discrete inputs) → state one step later.
 //!
-//! Spec §7.3 explains why this model is hard: once the heel lifts, the ball contact point has an
+//! docs/model.md §8 explains why this model is hard: once the heel lifts, the ball contact point has an
 //! effective vertical mass of about 0.2 kg against a heavily damped ground (time constant
 //! ≈ 15 µs), and each touchdown has stick-slip cycles on a 10-60 µs scale that shape the gait.
 //! A single explicit rate must resolve them everywhere; linearising the contact kills them.
 //!
-//! [`Scheme::Multirate`] (experimental) splits the rates instead: the skeleton and muscles advance with a macro
-//! step H (semi-implicit Euler, joint limits and sheets implicit, fibres linearly implicit), and
-//! the four contact points advance inside it on a fine clock h = H/n in *contact space*: their
+//! [`Scheme::Multirate`] (the default of [`SimOptions`](super::SimOptions)) splits the rates
+//! instead: the skeleton advances with a macro step H (semi-implicit Euler, the thigh sheets
+//! implicit), the muscle fibres on the fine clock h = H/n along a predicted MTU length path, and
+//! the contact points near the ground and the joints near a limit advance inside H on the fine
+//! clock in *contact space*: their
 //! velocities respond to the nonlinear ground law through the inverse inertia `W = J A⁻¹ Jᵀ`
 //! frozen over H, and the stick/slide/touchdown events are handled at every substep boundary.
 //! The contact impulses then enter the macro update exactly, so the contact points end where the
@@ -24,23 +26,24 @@ use crate::body::{MatQ, Point, VecQ, NQ};
 use crate::contact::{ContactPoint, FrictionTrigger, Ground};
 use crate::muscle::contraction;
 
-/// A fixed-step integration scheme; `SimOptions::step` is its (macro) step.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// A fixed-step integration scheme; `SimOptions::step` is its (macro) step. The default scheme
+/// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 200 µs / 10
+/// substeps (docs/model.md §8.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Scheme {
     /// Semi-implicit (symplectic) Euler: velocities first, with the joint-limit and sheet damping
     /// and stiffness implicit (folded into the mass matrix, as MuJoCo does for damping); ground
-    /// contact and muscles explicit. Spec §7.3: within 0.1 % of the reference at 20 µs.
-    #[default]
+    /// contact and muscles explicit. docs/model.md §8.2: within 0.1 % of the reference at 20 µs
+    /// ([`SimOptions::fine`](super::SimOptions::fine)).
     SemiImplicitEuler,
     /// Classical fourth-order Runge-Kutta, every force explicit: the reference oracle at ≤ 10 µs.
     Rk4,
-    /// EXPERIMENTAL, not faithful yet: semi-implicit macro step for the skeleton, contact points
-    /// and joint limits on `substeps` fast substeps (see the module doc). Measured against the
-    /// reference (20 s, window 10-20 s): at 100 µs / 5 substeps 1.346 m/s (−1.8 %), 0.793 m
-    /// (+3.4 %), 1.210 s (+4 %) at ~12x real time; at 40 µs / 2 it walks 1.474 m/s (+7.5 %);
-    /// from 250 µs it falls. Identical to `SemiImplicitEuler` with one substep. Something besides
-    /// contact, limits and fibres still needs the fine clock; see the issue notes.
+    /// Semi-implicit macro step for the skeleton and muscles, contact points and joint limits on
+    /// `substeps` fast substeps (see the module doc); the default at 200 µs / 10 substeps.
+    /// Measured against the RK4 reference (20 s walk, window 10-20 s, `cargo run --release -p
+    /// env-core --example scheme_table`): speed −0.67 %, step length +0.02 %, stride time
+    /// +0.55 % (docs/model.md §8.5).
     Multirate {
         /// Contact substeps per macro step.
         substeps: u32,
@@ -141,7 +144,7 @@ fn semi_implicit_euler(
     Some(y)
 }
 
-/// Exact activation dynamics over `h` with the stimulation held (spec §5.3: a first-order lag
+/// Exact activation dynamics over `h` with the stimulation held (docs/model.md §5.3: a first-order lag
 /// 1/(τs + 1)): `A' = S + (A − S)·e^(−h/τ)`. Forward Euler would shorten τ by h/(2τ), 2.5 % at
 /// 0.5 ms.
 fn activation_decay(plant: &Plant, h: f64) -> f64 {
@@ -297,7 +300,7 @@ fn muscle_generalised_force(ev: &Evaluation, df: &[f64; NM]) -> VecQ {
 /// `y` and returns the mean tendon force over the step minus the force at its start (N).
 ///
 /// The fibres must not be stepped implicitly: on the steep eccentric branch of the inverse
-/// force-velocity law (f_v just below N, spec §5.3) the linearisation overstates the stiffness
+/// force-velocity law (f_v just below N, docs/model.md §5.3) the linearisation overstates the stiffness
 /// by two orders of magnitude and holds the fibre back, which walked 4 % fast at 20 µs.
 #[allow(clippy::too_many_arguments)]
 fn muscles_substepped(

@@ -1,6 +1,6 @@
 //! The walker: model + state + integrator + discrete events; advances by any interval.
 //!
-//! One step of [`Walker`] (spec §7.3, §10): kinematics → fall check → discrete contact update
+//! One step of [`Walker`] (docs/model.md §7.3): kinematics → fall check → discrete contact update
 //! (touchdown, stick/slide) → one dynamics evaluation → sensors → reflex controller (stimulations
 //! held over the step) → integration → divergence check. Discrete states change only here,
 //! between steps, never inside the stages of a Runge-Kutta step.
@@ -25,7 +25,7 @@ pub use integrator::Scheme;
 pub use summary::GaitSummary;
 pub use trajectory::Trajectory;
 
-/// Terrain of a run (metrics-spec §6 for the step-down).
+/// Terrain of a run (docs/metrics.md §6 for the step-down).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Terrain {
@@ -49,7 +49,7 @@ pub enum StepDownAt {
     Distance(f64),
     /// Synchronised to the gait: at the first touchdown of `leg` after `time`, the edge is placed
     /// `margin` ahead of that foot's toe (heel x + foot length + margin), so the drop is met by
-    /// the other leg at its next touchdown, always in the same phase (metrics-spec §6 step 2).
+    /// the other leg at its next touchdown, always in the same phase (docs/metrics.md §6 step 2).
     TouchdownAfter {
         /// Earliest time (s).
         time: f64,
@@ -60,7 +60,7 @@ pub enum StepDownAt {
     },
 }
 
-/// Fall criteria (model-spec §3.3; metrics-spec §5.3, whose thresholds are UNVERIFIED).
+/// Fall criteria (docs/model.md §3.3; docs/metrics.md §5.3, whose thresholds are UNVERIFIED).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FallCriteria {
@@ -69,7 +69,7 @@ pub struct FallCriteria {
     pub min_hip_height: f64,
     /// Stop when a knee or the hip touches the ground.
     pub non_foot_contact: bool,
-    /// Stop when a joint leaves the ranges of spec §3.3.
+    /// Stop when a joint leaves the ranges of docs/model.md §3.3.
     pub joint_ranges: bool,
 }
 
@@ -91,14 +91,14 @@ pub struct SimOptions {
     /// 0.7 % of the reference on speed, step length, stride time and R², 3-4x faster than
     /// [`SimOptions::fine`]).
     pub scheme: Scheme,
-    /// Integration (macro) step (s). Semi-implicit Euler needs 20 µs (spec §7.3: 30 µs already
+    /// Integration (macro) step (s). Semi-implicit Euler needs 20 µs (docs/model.md §8: 30 µs already
     /// walks a wrong gait); the multirate scheme keeps 20 µs only for its fast substeps.
     pub step: f64,
     /// Trajectory sampling interval (s); `None` records nothing.
     pub record_interval: Option<f64>,
     /// Ground profile.
     pub terrain: Terrain,
-    /// Stick/slide trigger semantics (spec §2.2).
+    /// Stick/slide trigger semantics (docs/model.md §2.2).
     pub friction_trigger: FrictionTrigger,
     /// When a run counts as a fall.
     pub fall: FallCriteria,
@@ -121,7 +121,7 @@ impl Default for SimOptions {
 }
 
 impl SimOptions {
-    /// The reference oracle: classical RK4 at 10 µs (spec §7.3: converged to 0.03 %).
+    /// The reference oracle: classical RK4 at 10 µs (docs/model.md §8: converged to 0.03 %).
     pub fn reference() -> Self {
         Self {
             scheme: Scheme::Rk4,
@@ -130,7 +130,7 @@ impl SimOptions {
         }
     }
 
-    /// Semi-implicit Euler on one fine clock of 20 µs (spec §7.3: within 0.1 % of the reference).
+    /// Semi-implicit Euler on one fine clock of 20 µs (docs/model.md §8: within 0.1 % of the reference).
     pub fn fine() -> Self {
         Self {
             scheme: Scheme::SemiImplicitEuler,
@@ -151,7 +151,7 @@ impl SimOptions {
     /// How much the delay lines are shortened to take back the mean latency of holding the
     /// stimulations over a step: half a macro step for the multirate scheme (its 200 µs hold
     /// would add 100 µs to every reflex loop and slowed the gait by 0.4 %), none for the
-    /// fine-clock schemes, whose delays the start-up checks of spec §8.4 verify to the step.
+    /// fine-clock schemes, whose delays the start-up checks of docs/model.md §11 verify to the step.
     pub fn hold_compensation(&self) -> f64 {
         match self.scheme {
             Scheme::Multirate { .. } => 0.5 * self.step,
@@ -208,7 +208,7 @@ pub enum Joint {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
 pub enum FallReason {
-    /// A joint left its allowed interval (spec §3.3).
+    /// A joint left its allowed interval (docs/model.md §3.3).
     JointRange {
         /// Leg.
         leg: Leg,
@@ -282,7 +282,7 @@ pub struct GaitEvent {
     /// Hip x at the event (m).
     pub hip_x: f64,
     /// Heel x of the left and right foot at the event (m): the base-of-support boundary of the
-    /// margin of stability at a touchdown (metrics-spec §4.1).
+    /// margin of stability at a touchdown (docs/metrics.md §4.1).
     pub heel_x: [f64; 2],
     /// CoM x and forward velocity at the event (m, m/s), for the extrapolated CoM.
     pub com_x: f64,
@@ -329,7 +329,7 @@ pub struct Walker {
 }
 
 impl Walker {
-    /// A walker at the initial conditions of spec §7.1.
+    /// A walker at the initial conditions of docs/model.md §7.1.
     pub fn new(model: Model, options: SimOptions) -> Result<Self, ModelError> {
         model.validate()?;
         options.validate()?;
@@ -342,7 +342,7 @@ impl Walker {
             let geo = leg_geometry(&m.muscles, leg.joints().map(|j| q[j]));
             for i in 0..7 {
                 act[leg.index() * 7 + i] = m.muscles.initial_activation;
-                // Tendon exactly at slack length: zero initial force (spec §5.4).
+                // Tendon exactly at slack length: zero initial force (docs/model.md §5.4).
                 lce[leg.index() * 7 + i] = geo.length[i] - m.muscles.mtu[i].l_slack;
             }
         }

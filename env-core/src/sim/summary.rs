@@ -1,8 +1,8 @@
 //! Gait summary of a run: fall status and the spatiotemporal numbers the paper reports (speed,
 //! step length, stride time), computed from the walker's own touchdown events.
 //!
-//! Touchdown here is the kinematic leg contact (heel or ball on the ground, spec §2.2), exact to
-//! one integration step. The GRF-threshold gait events of metrics-spec §1 live in `metrics`.
+//! Touchdown here is the kinematic leg contact (heel or ball on the ground, docs/model.md §2.2), exact to
+//! one integration step. The GRF-threshold gait events of docs/metrics.md §1 live in `metrics`.
 
 use serde::{Deserialize, Serialize};
 
@@ -52,7 +52,7 @@ impl GaitSummary {
             .filter(|e| e.touchdown && e.time >= window_start)
             .collect();
         // The touchdowns as metrics events indexing the per-event ankle and hip positions, so
-        // the spatiotemporal formulas are those of `metrics` (metrics-spec §8).
+        // the spatiotemporal formulas are those of `metrics` (docs/metrics.md §8).
         let strikes: Vec<metrics::GaitEvent> = tds
             .iter()
             .enumerate()

@@ -16,7 +16,7 @@ use crate::contact::Friction;
 pub struct Trajectory {
     /// Time (s).
     pub time: Vec<f64>,
-    /// Generalised coordinates (spec §10 item 1; order of `body::coord`).
+    /// Generalised coordinates (docs/model.md §7.3 item 1; order of `body::coord`).
     pub q: Vec<[f64; NQ]>,
     /// Generalised velocities.
     pub qd: Vec<[f64; NQ]>,
@@ -50,7 +50,7 @@ pub struct Trajectory {
     pub mtu_force: Vec<[f64; NM]>,
 }
 
-/// Per-foot GRF and CoP from the heel and ball forces (spec §2.2 item 5).
+/// Per-foot GRF and CoP from the heel and ball forces (docs/model.md §2.2 item 5).
 fn foot_grf_cop(
     heel: (nalgebra::Vector2<f64>, nalgebra::Vector2<f64>),
     ball: (nalgebra::Vector2<f64>, nalgebra::Vector2<f64>),

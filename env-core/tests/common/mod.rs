@@ -36,3 +36,19 @@ pub fn passive(options: SimOptions) -> SimOptions {
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
+
+/// Path of a test vector under the repository's `tests/fixtures/` (see its README for the
+/// source of each file).
+pub fn fixture_path(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures")
+        .join(name)
+}
+
+/// A JSON test vector of `tests/fixtures/`, parsed; panics with the path on any error.
+pub fn fixture<T: serde::de::DeserializeOwned>(name: &str) -> T {
+    let path = fixture_path(name);
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("fixture {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("fixture {}: {e}", path.display()))
+}

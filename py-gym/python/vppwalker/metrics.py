@@ -1,4 +1,4 @@
-"""Gait metrics (metrics-spec), computed by the Rust core from numpy arrays."""
+"""Gait metrics (docs/metrics.md), computed by the Rust core from numpy arrays."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def _arr(name: str, a: Any) -> np.ndarray:
 
 
 def ip_r2(cop_x: Any, cop_z: Any, force_x: Any, force_z: Any, method: str = "vielemeyer") -> tuple[float, float, float]:
-    """Intersection point and R² of GRF lines (metrics-spec §2.2-2.4).
+    """Intersection point and R² of GRF lines (docs/metrics.md §2.2-2.4).
 
     ``cop_x``, ``cop_z``: centre of pressure relative to the CoM (m); ``force_x``,
     ``force_z``: GRF (any unit). ``method``: ``"vielemeyer"`` (estimator A, sum of distances,
@@ -39,7 +39,7 @@ def ip_r2(cop_x: Any, cop_z: Any, force_x: Any, force_z: Any, method: str = "vie
 
 
 def collision_fraction(force_x: Any, force_z: Any, vel_x: Any, vel_z: Any, weighting: str = "force_times_speed") -> float:
-    """Collision fraction CF = Φ/(Θ+Λ) in [0, 1] (metrics-spec §3.2) from the total GRF and the
+    """Collision fraction CF = Φ/(Θ+Λ) in [0, 1] (docs/metrics.md §3.2) from the total GRF and the
     CoM velocity sampled together. ``weighting``: ``"force_times_speed"`` (default) or ``"uniform"``."""
     fx, fz, vx, vz = (_arr(n, a) for n, a in (("force_x", force_x), ("force_z", force_z), ("vel_x", vel_x), ("vel_z", vel_z)))
     return float(_core.collision_fraction(fx, fz, vx, vz, weighting))

@@ -206,7 +206,7 @@ def fig4(summary_or_archive: "str | os.PathLike[str] | Sequence[dict[str, Any]]"
 
 
 def skeleton(traj: Trajectory, i: int, body: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
-    """Joint positions (m) at sample ``i`` by forward kinematics of ``traj.q`` (model-spec §1.5
+    """Joint positions (m) at sample ``i`` by forward kinematics of ``traj.q`` (docs/model.md §1.5
     chain from the left ball): keys heel_l, ball_l, ankle_l, knee_l, hip, knee_r, ankle_r,
     heel_r, ball_r, hat. ``body``: the body parameters (default GH2010)."""
     p = body if body is not None else _params.default()["body"]

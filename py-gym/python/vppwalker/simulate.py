@@ -40,8 +40,8 @@ class Trajectory:
         """Summary plus the engine's gait analysis (the numbers ``vpp evaluate`` prints): R² and
         the IP (``ip_x``, ``ip_z``, relative to the CoM) pooled over single support with
         estimator A (``method="vielemeyer"``) or least squares (``"lsq"``), collision fraction,
-        MoS range, steadiness and heel strikes, from 5 s on (the aperiodic start of model-spec
-        §13 is skipped; a run shorter than 10 s is analysed over its second half). If the
+        MoS range, steadiness and heel strikes, from 5 s on (the aperiodic start, docs/model.md
+        §8.5, is skipped; a run shorter than 10 s is analysed over its second half). If the
         analysis fails, ``r2_error`` says why."""
         if method not in ("vielemeyer", "lsq"):
             raise MetricsError(f"method = {method!r} must be 'vielemeyer' or 'lsq'")

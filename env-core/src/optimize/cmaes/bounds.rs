@@ -1,4 +1,4 @@
-//! Box bounds through pycma's periodic linear–quadratic transform (metrics-spec §7.3).
+//! Box bounds through pycma's periodic linear–quadratic transform (docs/metrics.md §7.3).
 //!
 //! CMA-ES itself runs unconstrained in *genotype* space. Each candidate x is mapped
 //! coordinate-wise onto the box, and the objective is evaluated at the *phenotype* φ(x), which

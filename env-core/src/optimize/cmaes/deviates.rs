@@ -1,4 +1,4 @@
-//! Sources of standard-normal deviates for sampling (metrics-spec §7.1 step 1, §7.4 step 2).
+//! Sources of standard-normal deviates for sampling (docs/metrics.md §7.1 step 1, §7.4 step 2).
 
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};

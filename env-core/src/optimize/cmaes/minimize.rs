@@ -64,7 +64,7 @@ pub struct MinimizeResult {
     pub termination: Vec<Termination>,
 }
 
-/// Minimises `f` from `x0` with step size `sigma0` (metrics-spec §7).
+/// Minimises `f` from `x0` with step size `sigma0` (docs/metrics.md §7).
 ///
 /// Each generation is evaluated in parallel on the current rayon pool into a Vec indexed like
 /// the candidates, so for a given seed the result is bit-identical whatever the number of

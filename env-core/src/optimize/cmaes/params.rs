@@ -1,12 +1,12 @@
-//! Fixed ("strategy") parameters: selection weights and learning rates (metrics-spec §7.1, §7.2).
+//! Fixed ("strategy") parameters: selection weights and learning rates (docs/metrics.md §7.1, §7.2).
 
 use super::CmaesError;
 
-/// Which published parameter set and update variant a CMA-ES uses (metrics-spec §7.1, table
+/// Which published parameter set and update variant a CMA-ES uses (docs/metrics.md §7.1, table
 /// "Variants that change numerical results").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum ParameterSet {
-    /// Hansen (2016) tutorial form, the default (metrics-spec §7.1, §7.2):
+    /// Hansen (2016) tutorial form, the default (docs/metrics.md §7.1, §7.2):
     /// * active (negative) weights, limited by min(α_μ⁻, α_μeff⁻, α_posdef⁻);
     /// * c_μ with the ¼ offset (as pycma's full implementation);
     /// * c_σ = (μ_eff + 2)/(n + μ_eff + 5), d_σ = 1 + 2 max(0, √((μ_eff−1)/(n+1)) − 1) + c_σ;
@@ -16,14 +16,14 @@ pub enum ParameterSet {
     ///   one (pycma's `lazy_update_gap` of 1/((c₁+c_μ)·n·10) iterations).
     #[default]
     Tutorial2016,
-    /// pycma's `purecma.py` v3.0.0 with its default positive weights (metrics-spec §7.1 row
+    /// pycma's `purecma.py` v3.0.0 with its default positive weights (docs/metrics.md §7.1 row
     /// "purecma"): c_μ without ¼, d_σ = 2μ_eff/λ + 0.3 + c_σ, squared-length CSA
     /// σ ← σ exp(min(1, (c_σ/d_σ)(‖p_σ‖²/n − 1)/2)), h_σ test on ‖p_σ‖²/n < 2 + 4/(n+1), and
     /// eigendecomposition when more than 0.5·n·λ/((c₁+c_μ)n²) evaluations passed.
-    /// With recorded deviates it replays purecma (metrics-spec §7.4 step 2).
+    /// With recorded deviates it replays purecma (docs/metrics.md §7.4 step 2).
     PureCma,
     /// [`ParameterSet::PureCma`] with pycma's `RecombinationWeights` (active weights finalised with
-    /// purecma's c₁ and c_μ), as in purecma's second and third doctests (metrics-spec §7.4 step 3).
+    /// purecma's c₁ and c_μ), as in purecma's second and third doctests (docs/metrics.md §7.4 step 3).
     PureCmaActive,
 }
 
@@ -35,8 +35,8 @@ impl ParameterSet {
 }
 
 /// The fixed parameters of a CMA-ES, computed once from the dimension n and the population
-/// size λ (metrics-spec §7.1; values checked against §7.2 and
-/// `shared/fixtures/cmaes_tutorial2016_parameters.json`).
+/// size λ (docs/metrics.md §7.1; values checked against §7.2 and
+/// `tests/fixtures/cmaes_tutorial2016_parameters.json`).
 ///
 /// ```
 /// use env_core::optimize::cmaes::StrategyParams;
@@ -66,7 +66,7 @@ pub struct StrategyParams {
 }
 
 impl StrategyParams {
-    /// The default population size λ = 4 + ⌊3 ln n⌋ (metrics-spec §7.1); 4 for n = 0.
+    /// The default population size λ = 4 + ⌊3 ln n⌋ (docs/metrics.md §7.1); 4 for n = 0.
     pub fn default_lambda(dim: usize) -> usize {
         if dim == 0 {
             return 4;
@@ -92,7 +92,7 @@ impl StrategyParams {
         Self::with_set(dim, lambda, ParameterSet::PureCma)
     }
 
-    /// Parameters of the given variant (metrics-spec §7.1).
+    /// Parameters of the given variant (docs/metrics.md §7.1).
     ///
     /// # Errors
     /// As [`StrategyParams::new`].
@@ -281,7 +281,7 @@ mod tests {
 
     #[test]
     fn purecma_set_has_purecma_cmu_and_damps_for_n4() {
-        // metrics-spec §7.2: purecma's n = 4 values, verified there by running purecma.
+        // docs/metrics.md §7.2: purecma's n = 4 values, verified there by running purecma.
         let p = StrategyParams::purecma(4, 8).unwrap();
         assert!((p.cmu() - 0.05102400).abs() < 5e-9, "cmu {}", p.cmu());
         assert!((p.damps() - 1.346606).abs() < 5e-7, "damps {}", p.damps());

@@ -1,10 +1,10 @@
-//! Stopping criteria as pycma's `_CMAStopDict` (metrics-spec §7.3).
+//! Stopping criteria as pycma's `_CMAStopDict` (docs/metrics.md §7.3).
 
 use std::collections::VecDeque;
 
 use super::{CmaesError, CmaesState};
 
-/// Thresholds of the stopping criteria. `Default` gives pycma's defaults (metrics-spec §7.3).
+/// Thresholds of the stopping criteria. `Default` gives pycma's defaults (docs/metrics.md §7.3).
 ///
 /// A criterion is switched off by a threshold it can never meet: `0.0` for the `tol_*`
 /// "below" tests, `f64::INFINITY` for the "above" tests, `Some(0)` for `tol_stagnation`.
@@ -65,7 +65,7 @@ impl Default for TerminationOptions {
 }
 
 impl TerminationOptions {
-    /// purecma's `stop()` (metrics-spec §7.3): maxfevals = 100λ + 150(n+3)²√λ, tolfun 1e-12 on
+    /// purecma's `stop()` (docs/metrics.md §7.3): maxfevals = 100λ + 150(n+3)²√λ, tolfun 1e-12 on
     /// the current generation only, condition > 1e14 and tolx 1e-11; everything else off.
     ///
     /// purecma's tolx tests σ·√max eig(C); this keeps pycma's per-coordinate test, which can
@@ -294,7 +294,7 @@ fn range(v: impl Iterator<Item = f64>) -> f64 {
 }
 
 impl CmaesState {
-    /// The stopping criteria met now, in pycma's order (metrics-spec §7.3); empty while the
+    /// The stopping criteria met now, in pycma's order (docs/metrics.md §7.3); empty while the
     /// run should go on, and always empty before the first [`tell`](CmaesState::tell).
     pub fn stop(&self) -> Vec<Termination> {
         let mut out = Vec::new();

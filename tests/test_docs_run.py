@@ -1,0 +1,208 @@
+"""Docs that run: every fenced code block of the READMEs is executed or checked here, so a
+documented command cannot rot.
+
+- ``python`` blocks run, in order, as one script per document.
+- ``sh`` blocks: every command line must have an entry in ``COMMANDS`` saying how the test runs
+  it (with short settings through the command's own flags) or which part of the suite it is; a
+  command without one fails the test, and so does an entry whose command left the docs.
+- ``text`` blocks are command synopses: every ``--flag`` they show must be in the ``--help`` of
+  that ``vpp`` subcommand.
+- ``rust`` blocks are doctests of ``env-core`` (``src/lib.rs`` includes the README).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import shlex
+import subprocess
+import sys
+import venv
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, run
+
+DOCS = ["README.md", "py-gym/README.md"]
+HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
+
+
+@dataclass
+class Block:
+    doc: str
+    line: int
+    lang: str
+    text: str
+
+
+def blocks(doc: str) -> list[Block]:
+    out, lines = [], (ROOT / doc).read_text().splitlines()
+    i = 0
+    while i < len(lines):
+        m = re.match(r"^```(\S*)\s*$", lines[i])
+        if m:
+            j = i + 1
+            while not lines[j].startswith("```"):
+                j += 1
+            out.append(Block(doc, i + 1, m.group(1), "\n".join(lines[i + 1:j])))
+            i = j
+        i += 1
+    return out
+
+
+def commands(block: Block) -> list[str]:
+    """The command lines of a shell block, without comments."""
+    found = []
+    for line in block.text.splitlines():
+        cmd = line.split("#", 1)[0].strip() if not line.lstrip().startswith("#") else ""
+        if cmd:
+            found.append(cmd)
+    return found
+
+
+ALL_BLOCKS = [b for doc in DOCS for b in blocks(doc)]
+SH_COMMANDS = sorted({c for b in ALL_BLOCKS if b.lang == "sh" for c in commands(b)})
+
+
+def test_every_block_has_a_runner() -> None:
+    langs = {b.lang for b in ALL_BLOCKS}
+    assert langs <= {"sh", "python", "text", "rust"}, (
+        f"blocks without a runner here (label them sh/python/text/rust): {langs}")
+    for doc in DOCS:
+        if any(b.lang == "rust" for b in blocks(doc)):
+            lib = (ROOT / "env-core/src/lib.rs").read_text()
+            up = "../" * 2  # from env-core/src/ to the repository root
+            assert f'include_str!("{up}{doc}")' in lib, f"{doc}'s rust blocks are not doctests"
+
+
+# How the suite runs each documented shell command: ("run", extra args appended, needs) runs the
+# command from the repository root with those arguments added (argparse and our scripts take
+# the last value of a repeated flag); ("suite", file) says the command is (part of) the test
+# suite itself, which CI runs: the test checks that `file` really runs it.
+COMMANDS: dict[str, tuple] = {
+    "bash scripts/quickstart.sh": ("run", ["--seconds", "10", "--out", "{tmp}/quickstart"], ()),
+    "bash scripts/test-all.sh": ("suite", ".ci/run"),
+    "scripts/python-env.sh": ("suite", "scripts/test-all.sh"),
+    ".venv/bin/python -m pytest -q py-gym/tests": ("suite", "scripts/test-all.sh"),
+    "pip install ./py-gym": ("venv", [], ()),
+    'pip install "./py-gym[sb3]"': ("venv", [], ("sb3",)),
+    ".venv/bin/python py-gym/benches/python_step_bench.py": (
+        "run", ["--sizes", "1", "2", "--seconds", "0.2", "--reps", "20"], ()),
+    ".venv/bin/python examples/train_ppo.py --timesteps 20000": (
+        "run", ["--timesteps", "512", "--n-envs", "2", "--out", "{tmp}/ppo"], ("sb3",)),
+}
+
+
+def test_every_documented_command_has_an_entry_and_every_entry_is_documented() -> None:
+    assert set(SH_COMMANDS) - set(COMMANDS) == set(), "add these documented commands to COMMANDS"
+    assert set(COMMANDS) - set(SH_COMMANDS) == set(), "these COMMANDS are no longer documented"
+
+
+def _python_argv(cmd: str) -> list[str]:
+    argv = shlex.split(cmd)
+    if argv[0] == ".venv/bin/python":
+        argv[0] = sys.executable  # the interpreter running the tests, whichever venv it is
+    return argv
+
+
+@pytest.mark.parametrize("cmd", [c for c in SH_COMMANDS if COMMANDS.get(c, ("",))[0] == "suite"])
+def test_suite_commands_are_what_ci_runs(cmd: str) -> None:
+    _, runner = COMMANDS[cmd]
+    text = (ROOT / runner).read_text()
+    if cmd.startswith(".venv/bin/python -m pytest"):
+        assert re.search(r"-m pytest .*py-gym/tests", text), f"{runner} does not run {cmd}"
+    else:
+        assert cmd.split()[-1] in text, f"{runner} does not run {cmd}"
+
+
+@pytest.mark.parametrize("cmd", [c for c in SH_COMMANDS if COMMANDS.get(c, ("",))[0] == "run"])
+def test_documented_command_runs(cmd: str, tmp_path: Path, vpp: Path) -> None:
+    _, extra, needs = COMMANDS[cmd]
+    if "sb3" in needs and not HAS_SB3:
+        pytest.skip("needs stable-baselines3 (lean venv, VPP_LEAN=1)")
+    argv = _python_argv(cmd) + [a.format(tmp=tmp_path) for a in extra]
+    env = {**os.environ, "VPP_BIN": str(vpp), "MPLBACKEND": "Agg"}
+    # quickstart builds its lean venv with scripts/python-env.sh; point it at the test's venv.
+    env.setdefault("VPP_VENV", str(Path(sys.prefix).relative_to(ROOT))
+                   if Path(sys.prefix).is_relative_to(ROOT) else sys.prefix)
+    done = run(argv, env=env, timeout=900)
+    if cmd == "bash scripts/quickstart.sh":
+        out = tmp_path / "quickstart"
+        for name in ("fig2_default.png", "fig3_default.png", "gait_default.gif", "fig4.png"):
+            assert (out / name).stat().st_size > 0, name
+        assert "R²" in done.stdout
+
+
+def _fresh_venv(path: Path) -> Path:
+    """A new venv that sees the test venv's packages (a .pth file), so installing the package
+    downloads nothing but its build tools; returns its python."""
+    venv.create(path, with_pip=True)
+    py = path / "bin" / "python"
+    site = subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    parent = [p for p in sys.path if p.endswith("site-packages")]
+    (Path(site) / "_test_parent.pth").write_text("\n".join(parent) + "\n")
+    return py
+
+
+def test_documented_pip_installs_work_in_a_fresh_venv(tmp_path: Path) -> None:
+    py = _fresh_venv(tmp_path / "venv")
+    installs = [c for c in SH_COMMANDS if COMMANDS.get(c, ("",))[0] == "venv"]
+    assert installs
+    for cmd in installs:
+        if "sb3" in COMMANDS[cmd][2] and not HAS_SB3:
+            continue  # the lean venv has no torch to reuse; a real install would fetch 2.8 GB
+        argv = [str(py), "-m"] + shlex.split(cmd) + ["--quiet", "--disable-pip-version-check"]
+        run(argv, timeout=1200)
+    smoke = ("import gymnasium as gym, vppwalker, sys; "
+             "assert vppwalker.__file__.startswith(sys.prefix), vppwalker.__file__; "
+             "env = gym.make('VppWalker-v0'); env.reset(seed=0); "
+             "[env.step(env.action_space.sample() * 0) for _ in range(100)]; "
+             "t = vppwalker.simulate(seconds=1.0); print(t.summary['fell'])")
+    done = run([py, "-c", smoke], cwd=tmp_path)
+    assert done.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("doc", [d for d in DOCS if any(b.lang == "python" for b in blocks(d))])
+def test_python_blocks_run(doc: str, tmp_path: Path) -> None:
+    code = "\n\n".join(b.text for b in blocks(doc) if b.lang == "python")
+    if "stable_baselines3" in code and not HAS_SB3:
+        pytest.skip("needs stable-baselines3 (lean venv, VPP_LEAN=1)")
+    script = tmp_path / "blocks.py"
+    script.write_text(code)
+    run([sys.executable, script], cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"})
+
+
+def synopsis_lines() -> list[str]:
+    lines, current = [], ""
+    for b in ALL_BLOCKS:
+        if b.lang != "text":
+            continue
+        for line in b.text.splitlines():
+            body = line.split("#", 1)[0].rstrip()
+            if body.startswith("vpp "):
+                if current:
+                    lines.append(current)
+                current = body
+            elif body.strip() and current:
+                current += " " + body.strip()  # continuation of the command above
+        if current:
+            lines.append(current)
+            current = ""
+    return lines
+
+
+def test_synopses_exist() -> None:
+    assert len(synopsis_lines()) >= 6, synopsis_lines()
+
+
+@pytest.mark.parametrize("line", synopsis_lines())
+def test_synopsis_flags_are_in_the_subcommands_help(line: str, vpp: Path) -> None:
+    sub = line.split()[1]
+    help_text = run([vpp, sub, "--help"]).stdout
+    for flag in re.findall(r"--[a-z][a-z0-9-]*", line):
+        assert re.search(rf"(?<![a-z-]){re.escape(flag)}(?![a-z-])", help_text), (
+            f"`{line}` shows {flag}, which `vpp {sub} --help` does not have")
