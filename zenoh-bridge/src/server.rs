@@ -198,6 +198,7 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 /// A handler's failure, turned into an error reply.
+#[derive(Debug)]
 struct Failure(ErrorCode, String);
 
 impl From<crate::codec::FieldError> for Failure {
@@ -485,6 +486,14 @@ fn handle_reset(shared: &Shared, msg: &Message) -> Result<Message, Failure> {
         }
     };
     let seeds: Vec<Option<u64>> = match msg.u64_array("seeds", &[n as u32])? {
+        Some(_) if msg.field("seed").is_some() => {
+            return Err(Failure(
+                ErrorCode::BadRequest,
+                "fields \"seed\" and \"seeds\" given together: send one of them (\"seed\": \
+                 env i gets seed + i; \"seeds\": one seed per env, with \"seeds_set\")"
+                    .into(),
+            ))
+        }
         Some(s) => {
             let mask = msg.u8_array("seeds_set", &[n as u32])?;
             s.iter()
@@ -702,4 +711,66 @@ fn handle_eval(shared: &Shared, msg: &Message) -> Result<Message, Failure> {
         .evaluate_all(params)
         .map_err(|e| Failure(ErrorCode::Env, e))?;
     Ok(eval::reply(&results))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A server's state without Zenoh: handlers run on it directly.
+    fn shared(num_envs: usize) -> Shared {
+        let opts = ServerOptions {
+            namespace: "test".into(),
+            name: "s0".into(),
+            num_envs,
+            spec: env_core::env::EnvSpec::default()
+                .validate()
+                .expect("default spec"),
+            threads: Some(1),
+            chunk_steps: 0,
+            max_sessions: 4,
+            step_workers: 1,
+        };
+        Shared {
+            info: String::new(),
+            opts,
+            sessions: Mutex::new(HashMap::new()),
+            rollouts: None,
+        }
+    }
+
+    fn reset_request(fields: &[(&str, Vec<u32>, Data)]) -> Message {
+        fields.iter().fold(
+            Message::new(Kind::ResetRequest, 1).with("session", vec![], Data::U64(vec![7])),
+            |m, (name, shape, data)| m.with(name, shape.clone(), data.clone()),
+        )
+    }
+
+    #[test]
+    fn seed_and_seeds_together_are_a_bad_request_not_a_silent_choice() {
+        let s = shared(2);
+        let seed = ("seed", vec![], Data::U64(vec![3]));
+        let seeds = ("seeds", vec![2], Data::U64(vec![5, 6]));
+        let Err(Failure(code, text)) =
+            handle_reset(&s, &reset_request(&[seed.clone(), seeds.clone()]))
+        else {
+            panic!("seed and seeds together were accepted");
+        };
+        assert_eq!(code, ErrorCode::BadRequest);
+        assert!(text.contains("send one of them"), "{text}");
+        assert!(
+            lock(&s.sessions).is_empty(),
+            "a rejected reset made a session"
+        );
+        // Either alone is fine, and seeds = [seed, seed + 1] is the same reset as seed.
+        let obs = |m: Message| match m.field("obs").map(|f| &f.data) {
+            Some(Data::F32(v)) => v.clone(),
+            other => panic!("no obs: {other:?}"),
+        };
+        let by_seed = obs(handle_reset(&s, &reset_request(&[seed])).expect("seed"));
+        let pair = ("seeds", vec![2], Data::U64(vec![3, 4]));
+        let by_seeds = obs(handle_reset(&s, &reset_request(&[pair])).expect("seeds"));
+        assert_eq!(by_seed, by_seeds);
+        assert!(handle_reset(&s, &reset_request(&[seeds])).is_ok());
+    }
 }
