@@ -1,7 +1,7 @@
 //! # zenoh-bridge: VppWalker over Zenoh
 //!
-//! Serves env-core's batched environment and reflex evaluation to learners on other machines
-//! (design.md "Remote (Zenoh)"); the wire protocol is `PROTOCOL.md`.
+//! Serves env-core's batched environment and reflex evaluation to learners on other machines;
+//! the wire protocol is `PROTOCOL.md`.
 //!
 //! | module | inputs → outputs |
 //! |---|---|
