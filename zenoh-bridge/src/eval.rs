@@ -2,7 +2,7 @@
 //! simulation options, objective) → K walks' outcomes and staged costs, and the `eval` request
 //! and reply messages that carry them (`PROTOCOL.md`, kinds 7 and 8).
 //!
-//! The cost is env-core's own staged objective (`optimize::objective`, metrics-spec §5.2), so a
+//! The cost is env-core's own staged objective (`optimize::objective`, docs/metrics.md §5.2), so a
 //! candidate scores the same on a server as in `vpp optimize`. Deterministic: a candidate's
 //! outcome depends on nothing but its inputs, so any split over servers gives the local result.
 //! For that to hold bit for bit, a request carries everything the cost depends on (the optional
@@ -401,4 +401,106 @@ pub fn outcomes_of_reply(
             Ok((outcome, score))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The settings of an eval request with `fields` (text or f64 scalars) and no candidates.
+    fn settings(fields: &[(&str, &str)], seconds: Option<f64>) -> Result<EvalSettings, String> {
+        let mut m = Message::new(Kind::EvalRequest, 1).with(
+            "params",
+            vec![0, ReflexParams::COUNT as u32],
+            Data::F64(vec![]),
+        );
+        for (name, text) in fields {
+            m = m.with_str(name, *text);
+        }
+        if let Some(s) = seconds {
+            m.push("seconds", vec![], Data::F64(vec![s]));
+        }
+        EvalSettings::of_request(&m, &Model::default(), &SimOptions::default())
+    }
+
+    fn objective(json: &str) -> Result<ObjectiveOptions, String> {
+        settings(&[("objective", json)], None).map(|s| s.objective)
+    }
+
+    /// The rules of PROTOCOL.md "Eval settings" for the `objective` JSON.
+    #[test]
+    fn objective_json_is_decoded_as_protocol_md_says() {
+        // Absent keys take ObjectiveOptions' defaults (min_r2 over 20 s), not `task`/`seconds`.
+        let o = settings(&[("objective", "{}"), ("task", "max_r2")], Some(12.0))
+            .expect("{} is valid")
+            .objective;
+        assert_eq!(o, ObjectiveOptions::default());
+        assert_eq!((o.task, o.sim_seconds), (objective::Task::MinR2, 20.0));
+        // `task` is an object, never a bare string.
+        let e = objective(r#"{"task": "max_r2"}"#).unwrap_err();
+        assert!(e.contains("field \"objective\""), "{e}");
+        // max_r2 and speed need target_speed (finite, > 0); min_r2 and cot take nothing.
+        for task in ["max_r2", "speed"] {
+            let e = objective(&format!(r#"{{"task": {{"task": "{task}"}}}}"#)).unwrap_err();
+            assert!(e.contains("target_speed"), "{task}: {e}");
+            let e = objective(&format!(
+                r#"{{"task": {{"task": "{task}", "target_speed": -1}}}}"#
+            ))
+            .unwrap_err();
+            assert!(e.contains("target_speed"), "{task}: {e}");
+        }
+        let o = objective(r#"{"task": {"task": "max_r2", "target_speed": 1.3}}"#).expect("max_r2");
+        assert_eq!(o.task, objective::Task::MaxR2 { target_speed: 1.3 });
+        for (json, task) in [
+            ("min_r2", objective::Task::MinR2),
+            ("cot", objective::Task::Cot),
+        ] {
+            let o = objective(&format!(r#"{{"task": {{"task": "{json}"}}}}"#)).expect(json);
+            assert_eq!(o.task, task);
+        }
+        // Other keys inside the task object are ignored; unknown top-level keys are errors.
+        let o = objective(r#"{"task": {"task": "cot", "target_speed": 2}}"#).expect("ignored");
+        assert_eq!(o.task, objective::Task::Cot);
+        assert!(objective(r#"{"seconds": 10}"#).is_err());
+        assert!(objective(r#"{"analysis": {"skip": 1}}"#).is_err());
+        // `analysis` keys default one by one; `mos` and `steadiness` need all of theirs.
+        let o = objective(r#"{"analysis": {"skip_seconds": 4}}"#).expect("partial analysis");
+        assert_eq!(o.analysis.skip_seconds, 4.0);
+        assert_eq!(
+            o.analysis.contact_threshold,
+            ObjectiveOptions::default().analysis.contact_threshold
+        );
+        assert!(objective(r#"{"analysis": {"mos": {"leg_length": 1}}}"#).is_err());
+        assert!(objective(r#"{"analysis": {"steadiness": {"max_range": 0.01}}}"#).is_err());
+        // estimator and speed_window spellings.
+        let o = objective(r#"{"estimator": "least_squares", "speed_window": [0.5, 2]}"#)
+            .expect("estimator, window");
+        assert_eq!(o.estimator, objective::R2Estimator::LeastSquares);
+        assert_eq!(o.speed_window, Some([0.5, 2.0]));
+        assert!(objective(r#"{"speed_window": [2, 1]}"#).is_err());
+    }
+
+    /// The walk must be longer than the analysis skip (5 s by default) and at most 600 s.
+    #[test]
+    fn seconds_must_exceed_the_analysis_skip() {
+        let e = settings(&[], Some(5.0)).unwrap_err();
+        assert_eq!(
+            e,
+            "invalid option sim_seconds = 5 (skip_seconds 5): must be finite and longer than \
+             the skipped start"
+        );
+        assert!(settings(&[], Some(5.5)).is_ok());
+        assert!(settings(&[], Some(600.5)).unwrap_err().contains("600"));
+        let o = settings(&[], None).expect("defaults").objective;
+        assert_eq!(
+            (o.sim_seconds, o.task),
+            (DEFAULT_SECONDS, Task::MaxR2.objective())
+        );
+        // With `objective`, `seconds` and `task` are not read (not even type-checked).
+        let m = Message::new(Kind::EvalRequest, 1)
+            .with("seconds", vec![], Data::I64(vec![3]))
+            .with_str("task", "nonsense")
+            .with_str("objective", "{}");
+        assert!(EvalSettings::of_request(&m, &Model::default(), &SimOptions::default()).is_ok());
+    }
 }
