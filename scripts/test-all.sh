@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test of the project from a clean clone: formatting, lints, the Rust test suite.
-# Then the Python package (including the Zenoh remote client against vpp-bridge): scripts/python-env.sh builds it into .venv (release), pytest runs
-# py-gym/tests. VPP_LEAN=1 skips installing stable-baselines3/torch (their tests then skip).
+# Then the Python package (including the Zenoh remote client against vpp-bridge):
+# scripts/python-env.sh builds it into .venv (release), pytest runs the end-to-end suite tests/
+# and py-gym/tests. VPP_LEAN=1 skips installing stable-baselines3/torch (their tests then skip).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,7 +14,7 @@ echo "== cargo test (release-optimised test profile)"
 cargo test --workspace --release
 # cargo test has just built the release binaries vpp and vpp-bridge (their integration tests
 # run them); a separate `cargo build -p ...` would rebuild the dependencies with another feature
-# set for minutes. py-gym/tests/test_reproduce.py and test_remote.py use these.
+# set for minutes. tests/ (end to end) and py-gym/tests/test_remote.py use these.
 for bin in vpp vpp-bridge; do
     if [ ! -x "target/release/$bin" ]; then
         echo "target/release/$bin missing after cargo test --workspace --release" >&2
@@ -23,14 +24,12 @@ done
 
 echo "== python env + maturin develop --release"
 PY=$(bash scripts/python-env.sh | tail -1)
-echo "== pytest py-gym/tests"
-set +e
-# The remote tests start vpp-bridge servers on free loopback ports and the reproduce test runs
-# vpp; require both binaries here (elsewhere those tests skip without them).
-VPP_REQUIRE_BRIDGE=1 VPP_REQUIRE_BINARIES=1 "$PY" -m pytest -q py-gym/tests
-rc=$?
-set -e
-# 5 = no tests collected: not a failure of this script.
-if [ "$rc" -ne 0 ] && [ "$rc" -ne 5 ]; then
-    exit "$rc"
-fi
+echo "== pytest tests (end to end) and py-gym/tests"
+# The remote tests start vpp-bridge servers on free loopback ports and the end-to-end suite runs
+# vpp; require both binaries here (elsewhere those tests skip without them). Exit 5 (no tests
+# collected) fails like any other non-zero exit; scripts/pytest-report.py then fails a run with
+# skips it should not have (any skip, unless VPP_LEAN=1 and the skip is for SB3/torch).
+mkdir -p target
+VPP_REQUIRE_BRIDGE=1 VPP_REQUIRE_BINARIES=1 "$PY" -m pytest -q -rs tests py-gym/tests \
+    --junitxml=target/pytest-report.xml
+"$PY" scripts/pytest-report.py target/pytest-report.xml

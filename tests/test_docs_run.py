@@ -24,9 +24,9 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, run
+from e2e_support import ROOT, run
 
-DOCS = ["README.md", "py-gym/README.md"]
+DOCS = ["README.md", "py-gym/README.md", "tests/README.md"]
 HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
 
 
@@ -87,6 +87,7 @@ COMMANDS: dict[str, tuple] = {
     "bash scripts/test-all.sh": ("suite", ".ci/run"),
     "scripts/python-env.sh": ("suite", "scripts/test-all.sh"),
     ".venv/bin/python -m pytest -q py-gym/tests": ("suite", "scripts/test-all.sh"),
+    ".venv/bin/python -m pytest -q tests": ("suite", "scripts/test-all.sh"),
     "pip install ./py-gym": ("venv", [], ()),
     'pip install "./py-gym[sb3]"': ("venv", [], ("sb3",)),
     ".venv/bin/python py-gym/benches/python_step_bench.py": (
@@ -113,7 +114,10 @@ def test_suite_commands_are_what_ci_runs(cmd: str) -> None:
     _, runner = COMMANDS[cmd]
     text = (ROOT / runner).read_text()
     if cmd.startswith(".venv/bin/python -m pytest"):
-        assert re.search(r"-m pytest .*py-gym/tests", text), f"{runner} does not run {cmd}"
+        suite = re.search(r"-m pytest (.*)", text)
+        assert suite, f"{runner} runs no pytest"
+        dirs = [a for a in cmd.split()[3:] if not a.startswith("-")]
+        assert all(d in suite.group(1).split() for d in dirs), f"{runner} does not run {cmd}"
     else:
         assert cmd.split()[-1] in text, f"{runner} does not run {cmd}"
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
+from e2e_support import ROOT
 
 # Team-internal documents that are not part of the product, and paths that leave the repository
 # (spelled in pieces so that this file does not match itself).

@@ -166,6 +166,13 @@ impl SimOptions {
                 self.step
             )));
         }
+        if let Scheme::Multirate { substeps } = self.scheme {
+            if substeps == 0 {
+                return Err(ModelError::Options(
+                    "multirate substeps = 0 must be at least 1".into(),
+                ));
+            }
+        }
         if let Some(r) = self.record_interval {
             if !(r.is_finite() && r >= self.step) {
                 return Err(ModelError::Options(format!(

@@ -2,14 +2,12 @@
 directories, ``summary.json`` and, through ``python -m vppwalker.figures``, every figure and
 animation next to it.
 
-The binary is ``target/release/vpp`` (or ``$VPP_BIN``); without it the test skips, unless
-``VPP_REQUIRE_BINARIES=1`` (set by scripts/test-all.sh) makes that a failure.
+The binary is ``target/release/vpp`` (or ``$VPP_BIN``, see ``e2e_support.binary``).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -22,21 +20,17 @@ imageio = pytest.importorskip("imageio.v2")
 
 from vppwalker import figures  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(os.environ.get("VPP_BIN", ROOT / "target" / "release" / "vpp"))
+from e2e_support import binary  # noqa: E402
+
 GAITS = ("default", "ip", "non_ip")
 
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess[str]]:
-    if not BIN.exists():
-        msg = f"{BIN} missing: cargo build --release -p env-core"
-        if os.environ.get("VPP_REQUIRE_BINARIES"):
-            pytest.fail(msg)
-        pytest.skip(msg)
+    vpp = binary("vpp", "VPP_BIN")
     out = tmp_path_factory.mktemp("study")
     # 10 s walks: the objective analyses from 5 s on, which leaves 8 heel strikes (6 needed).
-    cmd = [str(BIN), "reproduce", "--out", str(out), "--budget", "1", "--seconds", "10",
+    cmd = [str(vpp), "reproduce", "--out", str(out), "--budget", "1", "--seconds", "10",
            "--max-stepdown", "0.01", "--quiet", "--python", sys.executable]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
@@ -83,7 +77,7 @@ def test_reproduce_without_python_keeps_the_summary(study: tuple[Path, subproces
     src, _ = study
     for run in ("non_ip", "ip"):
         shutil.copytree(src / run, tmp_path / run)
-    cmd = [str(BIN), "reproduce", "--out", str(tmp_path), "--budget", "1", "--seconds", "10",
+    cmd = [str(binary("vpp", "VPP_BIN")), "reproduce", "--out", str(tmp_path), "--budget", "1", "--seconds", "10",
            "--max-stepdown", "0.01", "--quiet", "--python", str(tmp_path / "no-such-python")]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 3, done.stderr

@@ -1,0 +1,178 @@
+"""The command-line contract of every ``vpp`` subcommand (and of ``vpp-bridge``): the keys and
+types of the JSON it prints, the files it writes, and its exit code and message on bad input.
+
+Exit codes: 0 success, 2 bad input (clap's usage errors and every rejected value or file), and
+the message names what to fix.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from e2e_support import run
+
+SUMMARY = {
+    "fell": bool, "fall_reason": (type(None), dict), "sim_seconds": float, "distance_m": float,
+    "speed_mps": float, "step_length_m": float, "stride_time_s": float, "touchdowns": int,
+    "window_start_s": float, "wall_seconds": float, "realtime_factor": float,
+}
+METRICS = {
+    "r2": float, "ip_x_m": float, "ip_z_m": float, "r2_lsq": float, "collision_fraction": float,
+    "mos_range_m": float, "steady": bool, "heel_strikes": int, "metrics_error": type(None),
+    "metrics": dict,
+}
+
+
+def check_types(obj: dict, schema: dict) -> None:
+    assert set(obj) == set(schema), (sorted(set(obj) - set(schema)), sorted(set(schema) - set(obj)))
+    for key, types in schema.items():
+        value = obj[key]
+        if types is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)  # JSON writes 2.0 as 2.0, but be lenient with integral floats
+        assert isinstance(value, types), f"{key}: {value!r} is not {types}"
+
+
+def vpp_json(vpp: Path, *args: str) -> dict:
+    return json.loads(run([vpp, *args, "--json"]).stdout)
+
+
+def test_simulate_json_keys_and_types(vpp: Path) -> None:
+    out = vpp_json(vpp, "simulate", "--seconds", "3")
+    check_types(out, SUMMARY)
+    assert out["fell"] is False and out["sim_seconds"] == 3.0
+    assert out["realtime_factor"] > 0 and out["distance_m"] > 2.0
+
+
+def test_simulate_writes_csv_and_json_trajectories(vpp: Path, tmp_path: Path) -> None:
+    run([vpp, "simulate", "--seconds", "0.5", "--out", tmp_path / "t.csv"])
+    with open(tmp_path / "t.csv") as f:
+        rows = list(csv.reader(f))
+    header = rows[0]
+    assert header[0] == "time" and len(header) > 50, header[:5]
+    assert len(rows) - 1 == 500 + 1 or len(rows) - 1 == 500, len(rows)  # 1 ms samples
+    assert all(len(r) == len(header) for r in rows[1:])
+    run([vpp, "simulate", "--seconds", "0.5", "--out", tmp_path / "t.json"])
+    traj = json.loads((tmp_path / "t.json").read_text())
+    assert len(traj["time"]) == len(rows) - 1
+    assert {"q", "grf", "cop", "activation", "stimulation"} <= set(traj)
+
+
+def test_evaluate_json_has_the_summary_and_the_metrics(vpp: Path) -> None:
+    out = vpp_json(vpp, "evaluate", "--seconds", "12")
+    check_types(out, {**SUMMARY, **METRICS})
+    assert 0.5 < out["r2"] <= 1.0 and 0.0 <= out["collision_fraction"] <= 1.0
+    assert out["steady"] is True and out["heel_strikes"] >= 6
+
+
+def test_evaluate_too_short_for_metrics_says_why(vpp: Path) -> None:
+    out = vpp_json(vpp, "evaluate", "--seconds", "6")
+    assert out["metrics"] is None and out["r2"] is None
+    assert "needed" in out["metrics_error"], out["metrics_error"]
+
+
+def test_stepdown_json(vpp: Path) -> None:
+    out = vpp_json(vpp, "stepdown", "--max-height", "0.01")
+    assert set(out) == {"max_recovered_m", "first_failure_m", "recovered_above_failure_m",
+                        "trials", "options", "wall_seconds"}
+    assert out["max_recovered_m"] == 0.01 and out["first_failure_m"] is None
+    (trial,) = out["trials"]
+    assert set(trial) == {"height_m", "recovered", "edge_time_s", "fall_reason", "sim_seconds"}
+    assert trial["recovered"] is True and trial["height_m"] == 0.01
+
+
+@pytest.mark.parametrize("which", ["--default", "--paper"])
+def test_params_print_a_file_that_simulate_reads_back(vpp: Path, tmp_path: Path, which: str) -> None:
+    text = run([vpp, "params", which]).stdout
+    params = json.loads(text)
+    assert {"body", "ground", "limits", "muscles", "reflex", "controller", "initial"} <= set(params)
+    assert len(params["reflex"]) == 27
+    f = tmp_path / "p.json"
+    f.write_text(text)
+    out = vpp_json(vpp, "simulate", "--params", str(f), "--seconds", "1")
+    assert out["sim_seconds"] == 1.0
+
+
+def test_params_default_and_paper_differ_only_in_the_reflexes(vpp: Path) -> None:
+    a = json.loads(run([vpp, "params", "--default"]).stdout)
+    b = json.loads(run([vpp, "params", "--paper"]).stdout)
+    assert a["reflex"] != b["reflex"]
+    assert {k: v for k, v in a.items() if k != "reflex"} == {k: v for k, v in b.items() if k != "reflex"}
+
+
+def test_optimize_writes_its_run_directory_and_resumes(vpp: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    args = ["optimize", "--task", "max_r2", "--seconds", "8", "--lambda", "2", "--quiet", "--out", out]
+    run([vpp, *args, "--generations", "1"])
+    for name in ("best.json", "archive.jsonl", "log.csv", "checkpoint.json"):
+        assert (out / name).exists(), name
+    checkpoint = json.loads((out / "checkpoint.json").read_text())
+    assert {"version", "config", "fitness_bits"} <= set(checkpoint)
+    assert len(checkpoint["fitness_bits"]) == 1
+    with open(out / "log.csv") as f:
+        log = list(csv.DictReader(f))
+    assert [r["generation"] for r in log] == ["0"] and float(log[0]["best_cost"]) > 0
+    # best.json is a parameter file the other commands take.
+    vpp_json(vpp, "simulate", "--params", str(out / "best.json"), "--seconds", "1")
+    run([vpp, *args, "--generations", "2"])  # resumes from the checkpoint: one more generation
+    checkpoint = json.loads((out / "checkpoint.json").read_text())
+    assert len(checkpoint["fitness_bits"]) == 2
+    with open(out / "log.csv") as f:
+        assert [r["generation"] for r in csv.DictReader(f)] == ["0", "1"]
+
+
+BAD_INPUT = [
+    (["simulate", "--bogus"], "unexpected argument"),
+    (["simulate", "--seconds", "abc"], "invalid value"),
+    (["simulate", "--seconds=-1"], "must be positive"),
+    (["simulate", "--seconds", "nan"], "must be positive"),
+    (["simulate", "--step", "0"], "step"),
+    (["simulate", "--substeps", "0"], "substeps"),
+    (["simulate", "--terrain", "stepdown:abc"], "not a number"),
+    (["simulate", "--params", "/nonexistent/p.json"], "No such file"),
+    (["evaluate", "--seconds", "0"], "must be positive"),
+    (["stepdown", "--max-height=-0.01"], "max"),
+    (["optimize", "--task", "bogus", "--out", "{tmp}"], "invalid value"),
+    (["optimize", "--task", "max_r2"], "--out"),
+    (["optimize", "--task", "max_r2", "--sigma0=-1", "--out", "{tmp}"], "sigma"),
+    (["optimize", "--task", "max_r2", "--optimize", "no_such_param", "--out", "{tmp}"], "no_such_param"),
+    (["reproduce", "--budget", "bogus", "--out", "{tmp}"], "budget"),
+    (["params", "--default", "--paper"], "cannot be used with"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), BAD_INPUT, ids=[" ".join(a) for a, _ in BAD_INPUT])
+def test_bad_input_exits_2_with_a_message(vpp: Path, tmp_path: Path, args: list[str], message: str) -> None:
+    done = run([vpp, *(a.format(tmp=tmp_path / "out") for a in args)], check=False, timeout=60)
+    assert done.returncode == 2, (done.returncode, done.stdout[-500:], done.stderr[-500:])
+    assert message.lower() in done.stderr.lower(), done.stderr
+    assert "panicked" not in done.stderr
+
+
+@pytest.mark.parametrize("problem", ["not json", '{"reflex": {"g_sol": "x"}}',
+                                     '{"no_such_section": {}}', '{"reflex": {"g_sol": NaN}}',
+                                     '{"body": {"foot_mass": -1.0}}'])
+def test_a_bad_parameter_file_is_rejected_with_what_to_fix(vpp: Path, tmp_path: Path, problem: str) -> None:
+    f = tmp_path / "bad.json"
+    f.write_text(problem)
+    done = run([vpp, "simulate", "--params", f, "--seconds", "1"], check=False)
+    assert done.returncode == 2, (done.returncode, done.stderr)
+    assert done.stderr.startswith("vpp: ") and len(done.stderr) > 20, done.stderr
+    assert "panicked" not in done.stderr
+
+
+def test_simulate_summary_is_deterministic(vpp: Path) -> None:
+    a, b = (vpp_json(vpp, "simulate", "--seconds", "2") for _ in range(2))
+    for key in SUMMARY:
+        if key not in ("wall_seconds", "realtime_factor"):
+            assert a[key] == b[key] or (isinstance(a[key], float) and math.isnan(a[key])), key
+
+
+def test_bridge_help_and_bad_flag(vpp_bridge: Path) -> None:
+    assert "serve" in run([vpp_bridge, "--help"]).stdout
+    done = run([vpp_bridge, "serve", "--bogus"], check=False)
+    assert done.returncode == 2 and "unexpected argument" in done.stderr
