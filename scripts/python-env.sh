@@ -2,7 +2,7 @@
 # Creates the project's Python venv (.venv at the repo root, gitignored), installs the test and
 # training dependencies from PyPI, and builds the py-gym extension in release mode into it.
 #
-#   scripts/python-env.sh            # venv + deps + `maturin develop --release`
+#   scripts/python-env.sh            # venv + deps + `maturin develop --release --features test-hooks`
 #   VPP_LEAN=1 scripts/python-env.sh # skip stable-baselines3/torch (~2.8 GB of CUDA wheels)
 #
 # Prints the venv's python path last, so callers can do: PY=$(scripts/python-env.sh | tail -1).
@@ -44,7 +44,9 @@ if [ ${#pkgs[@]} -gt 0 ]; then
     "$PY" -m pip install -q --disable-pip-version-check "${pkgs[@]}" >&2
 fi
 
-echo "== maturin develop --release (py-gym)" >&2
+# The test venv's build: `test-hooks` adds `_core._panic_for_tests` for the panic-guard test of
+# py-gym/tests/test_errors.py (a `pip install ./py-gym` has no test hooks).
+echo "== maturin develop --release --features test-hooks (py-gym)" >&2
 export PYO3_PYTHON="$PWD/$PY"
-(cd py-gym && "$VIRTUAL_ENV/bin/maturin" develop --release --quiet >&2)
+(cd py-gym && "$VIRTUAL_ENV/bin/maturin" develop --release --features test-hooks --quiet >&2)
 echo "$PWD/$PY"

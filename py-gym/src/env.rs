@@ -11,16 +11,18 @@
 //! method returns fresh arrays.
 
 use env_core::env::{
-    obs_names, AutoresetMode, BatchEnv, EndReason, EnvSpec, RewardTerm, GAIT_STAT_NAMES,
+    obs_names, AutoresetMode, BatchEnv, EndReason, EnvSpec, RewardTerm, ValidSpec, GAIT_STAT_NAMES,
     OBS_VERSION,
 };
+use env_core::metrics::body_weight;
 use numpy::{
     PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyReadonlyArray2, PyUntypedArray,
     PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
-use crate::errors::{catch, guard, py_err, spec_err};
+use crate::errors::{catch, exc, guard, Error};
 
 /// N walker environments stepped together in Rust.
 #[pyclass(name = "BatchEnv", module = "vppwalker._core")]
@@ -116,27 +118,26 @@ fn borrow_actions<'py>(
         if arr.shape() == [n, a] {
             return arr
                 .try_readonly()
-                .map_err(|e| py_err("ActionError", format!("actions cannot be read: {e}")));
+                .map_err(|e| exc::ActionError::new_err(format!("actions cannot be read: {e}")));
         }
     }
     let got = match actions.cast::<PyUntypedArray>() {
         Ok(u) if u.dtype().is_equiv_to(&numpy::dtype::<f32>(actions.py())) => {
-            return Err(py_err(
-                "ActionError",
-                format!(
-                    "actions have shape {}, expected ({n}, {a})",
-                    shape(u.shape())
-                ),
-            ))
+            return Err(exc::ActionError::new_err(format!(
+                "actions have shape {}, expected ({n}, {a})",
+                shape(u.shape())
+            )))
         }
         Ok(u) => format!("an array of dtype {}", u.dtype()),
         Err(_) => format!("a {}", actions.get_type().name()?),
     };
-    Err(py_err(
-        "ActionTypeError",
-        format!("actions must be a float32 numpy array of shape ({n}, {a}), got {got}"),
-    ))
+    Err(exc::ActionTypeError::new_err(format!(
+        "actions must be a float32 numpy array of shape ({n}, {a}), got {got}"
+    )))
 }
+
+/// (low, high) per observation component.
+type Bounds<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>);
 
 /// (points, contact forces, step-down edge x, drop).
 type Pose<'py> = (
@@ -167,24 +168,19 @@ impl PyBatchEnv {
                 "same_step" => AutoresetMode::SameStep,
                 "disabled" => AutoresetMode::Disabled,
                 other => {
-                    return Err(py_err(
-                        "ConfigError",
-                        format!(
-                            "autoreset = {other:?} must be \"next_step\", \"same_step\" or \"disabled\""
-                        ),
+                    return Err(exc::ConfigError::new_err(format!(
+                        "autoreset = {other:?} must be \"next_step\", \"same_step\" or \"disabled\""
                     ))
+                    .into())
                 }
             };
             if ring_size > MAX_RING {
-                return Err(py_err(
-                    "ConfigError",
-                    format!("ring_size = {ring_size} must be in [0, {MAX_RING}]"),
-                ));
+                return Err(exc::ConfigError::new_err(format!(
+                    "ring_size = {ring_size} must be in [0, {MAX_RING}]"
+                ))
+                .into());
             }
-            let spec = EnvSpec::from_json(spec_json)
-                .and_then(EnvSpec::validate)
-                .map_err(spec_err)?;
-            let inner = BatchEnv::new(spec, num_envs, mode, num_threads).map_err(spec_err)?;
+            let inner = BatchEnv::new(valid_spec(spec_json)?, num_envs, mode, num_threads)?;
             let o = inner.obs_dim();
             let ring = (0..ring_size.max(1))
                 .map(|_| Outputs::new(py, num_envs, o))
@@ -255,12 +251,13 @@ impl PyBatchEnv {
         }
     }
     /// (low, high) bounds of each observation component (float32, see the layout docs).
-    fn obs_bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
-        let (lo, hi) = self.inner.spec().obs_bounds();
-        (PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi))
+    fn obs_bounds<'py>(&self, py: Python<'py>) -> Bounds<'py> {
+        bounds(py, self.inner.spec())
+    }
+    /// Body weight m·g (N) of the env's model, g of docs/model.md §1.1.
+    #[getter]
+    fn body_weight(&self) -> f64 {
+        body_weight(&self.inner.spec().spec.model)
     }
     /// Names of the observation components.
     fn obs_names(&self) -> Vec<String> {
@@ -277,18 +274,14 @@ impl PyBatchEnv {
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         guard(|| {
             let inner = &mut self.inner;
-            let r = py.detach(|| {
+            py.detach(|| {
                 catch(|| match &seeds {
                     Some(s) => inner.reset_with(s),
                     None => inner.reset(seed),
                 })
-            });
-            match r {
-                Ok(res) => res.map_err(spec_err)?,
-                Err(p) => return Err(py_err("InternalError", format!("Rust panic: {p}"))),
-            }
+            })??;
             self.terms_current = false;
-            flat2(py, &self.inner.buffers.obs, self.inner.obs_dim())
+            Ok(flat2(py, &self.inner.buffers.obs, self.inner.obs_dim())?)
         })
     }
 
@@ -331,7 +324,7 @@ impl PyBatchEnv {
                 out.truncated.bind(py),
                 out.terms.bind(py),
             );
-            let not_contiguous = |_| py_err("InternalError", "output array not contiguous");
+            let not_contiguous = |_| exc::InternalError::new_err("output array not contiguous");
             // SAFETY: these arrays were allocated by `Outputs::new` and checked by `intact`
             // (C-contiguous, our lengths); the slices live only for this call and no other Rust
             // reference to them exists. Python code may still hold views of them: the ring
@@ -346,7 +339,7 @@ impl PyBatchEnv {
                 )
             };
             let inner = &mut self.inner;
-            let r = py.detach(|| {
+            let (r, seconds) = py.detach(|| {
                 catch(|| {
                     let t0 = std::time::Instant::now();
                     let r = inner.step_into(acts, obs_s).map(|()| {
@@ -365,14 +358,9 @@ impl PyBatchEnv {
                     });
                     (r, t0.elapsed().as_secs_f64())
                 })
-            });
-            let (ended, strides) = match r {
-                Ok((res, seconds)) => {
-                    self.last_step_seconds = seconds;
-                    res.map_err(spec_err)?
-                }
-                Err(p) => return Err(py_err("InternalError", format!("Rust panic: {p}"))),
-            };
+            })?;
+            self.last_step_seconds = seconds;
+            let (ended, strides) = r?;
             self.terms_current = true;
             Ok((
                 obs.clone(),
@@ -385,7 +373,7 @@ impl PyBatchEnv {
         })
     }
 
-    /// End reasons of the last step (u8 codes, see `end_reason_names`).
+    /// End reasons of the last step (u8 codes, names in `END_REASONS`).
     fn reason<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u8>> {
         PyArray1::from_slice(py, &self.inner.buffers.reason)
     }
@@ -421,7 +409,7 @@ impl PyBatchEnv {
     fn episode_length<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
         PyArray1::from_slice(py, &self.inner.buffers.episode_length)
     }
-    /// Gait statistics, shape (num_envs, len(gait_stat_names)).
+    /// Gait statistics, shape (num_envs, len(GAIT_STATS)).
     fn gait<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         flat2(py, &self.inner.buffers.gait, GAIT_STAT_NAMES.len())
     }
@@ -435,7 +423,9 @@ impl PyBatchEnv {
                 .envs()
                 .get(i)
                 .and_then(|e| e.walker())
-                .ok_or_else(|| py_err("ProtocolError", format!("env {i} has not been reset")))?;
+                .ok_or_else(|| {
+                    exc::ProtocolError::new_err(format!("env {i} has not been reset"))
+                })?;
             let s = w.state();
             let ev = w.plant().evaluate(&s.x, &s.ground, &s.contacts);
             let pts: Vec<f64> = ev.kin.pos.iter().flat_map(|p| [p.x, p.y]).collect();
@@ -450,21 +440,30 @@ impl PyBatchEnv {
     }
 }
 
-/// Names of the end-reason codes.
-#[pyfunction]
-pub fn end_reason_names() -> Vec<&'static str> {
-    EndReason::NAMES.to_vec()
+/// The module's name tuples: `END_REASONS` (the `reason()` codes), `REWARD_TERMS` and
+/// `GAIT_STATS` (the columns of `terms()` and `gait()`).
+pub fn add_names(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("END_REASONS", PyTuple::new(m.py(), EndReason::NAMES)?)?;
+    m.add("REWARD_TERMS", PyTuple::new(m.py(), RewardTerm::NAMES)?)?;
+    m.add("GAIT_STATS", PyTuple::new(m.py(), GAIT_STAT_NAMES)?)
 }
-/// Names of the reward terms, in `terms()` column order.
-#[pyfunction]
-pub fn reward_term_names() -> Vec<&'static str> {
-    RewardTerm::NAMES.to_vec()
+
+fn valid_spec(spec_json: &str) -> Result<ValidSpec, Error> {
+    Ok(EnvSpec::from_json(spec_json).and_then(EnvSpec::validate)?)
 }
-/// Names of the gait statistics, in `gait()` column order.
+
+/// (low, high) observation bounds of the env `spec_json` configures (what
+/// `BatchEnv.obs_bounds` gives, without building an env).
 #[pyfunction]
-pub fn gait_stat_names() -> Vec<&'static str> {
-    GAIT_STAT_NAMES.to_vec()
+pub fn obs_bounds<'py>(py: Python<'py>, spec_json: &str) -> PyResult<Bounds<'py>> {
+    guard(|| Ok(bounds(py, &valid_spec(spec_json)?)))
 }
+
+fn bounds<'py>(py: Python<'py>, spec: &ValidSpec) -> Bounds<'py> {
+    let (lo, hi) = spec.obs_bounds();
+    (PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi))
+}
+
 /// The default env options as JSON.
 #[pyfunction]
 pub fn default_spec_json() -> String {

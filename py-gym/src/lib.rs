@@ -2,7 +2,8 @@
 //!
 //! Thin bindings over `env_core`: [`env`] exposes the batched environment,
 //! [`sim`] simulation, metrics and parameter sets, [`errors`] maps every Rust error onto the
-//! `vppwalker.errors` tree and catches panics. The Python package `vppwalker` (in `python/`)
+//! `vppwalker.errors` tree and catches panics. The cargo feature `test-hooks` adds
+//! `_panic_for_tests` (the test venv's build, scripts/python-env.sh). The Python package `vppwalker` (in `python/`)
 //! builds Gymnasium, Gymnasium-vector and SB3 interfaces on top.
 
 mod env;
@@ -24,10 +25,10 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("build_profile", profile)?;
     m.add("obs_version", env_core::env::OBS_VERSION)?;
     m.add_class::<env::PyBatchEnv>()?;
-    m.add_function(wrap_pyfunction!(env::end_reason_names, m)?)?;
-    m.add_function(wrap_pyfunction!(env::reward_term_names, m)?)?;
-    m.add_function(wrap_pyfunction!(env::gait_stat_names, m)?)?;
+    env::add_names(m)?;
     m.add_function(wrap_pyfunction!(env::default_spec_json, m)?)?;
+    m.add_function(wrap_pyfunction!(env::obs_bounds, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::body_weight, m)?)?;
     m.add_function(wrap_pyfunction!(sim::default_params_json, m)?)?;
     m.add_function(wrap_pyfunction!(sim::check_params_json, m)?)?;
     m.add_function(wrap_pyfunction!(sim::reflex_params, m)?)?;
@@ -37,6 +38,11 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "collision_fraction",
         wrap_pyfunction!(sim::collision_fraction_py, m)?,
     )?;
-    m.add_function(wrap_pyfunction!(sim::_panic_for_tests, m)?)?;
+    // Set, not added: out of `__all__` (and of _core.pyi, which stubtest checks against it).
+    #[cfg(feature = "test-hooks")]
+    m.setattr(
+        "_panic_for_tests",
+        wrap_pyfunction!(sim::_panic_for_tests, m)?,
+    )?;
     Ok(())
 }

@@ -11,14 +11,14 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::{catch, guard, metrics_err, model_err, py_err};
+use crate::errors::{catch, exc, guard, Error};
 
-fn model_from(params_json: Option<&str>) -> PyResult<Model> {
+fn model_from(params_json: Option<&str>) -> Result<Model, Error> {
     match params_json {
         None => Ok(Model::default()),
         Some(t) => {
-            let m = Model::from_json(t).map_err(|e| model_err(&e))?;
-            m.validate().map_err(|e| model_err(&e))?;
+            let m = Model::from_json(t)?;
+            m.validate()?;
             Ok(m)
         }
     }
@@ -36,13 +36,25 @@ pub fn check_params_json(text: &str) -> PyResult<String> {
     guard(|| Ok(model_from(Some(text))?.to_json()))
 }
 
+/// Body weight m·g (N) of a parameter set (default GH2010), g of docs/model.md §1.1.
+#[pyfunction]
+#[pyo3(signature = (params_json = None))]
+pub fn body_weight(params_json: Option<&str>) -> PyResult<f64> {
+    guard(|| Ok(env_core::metrics::body_weight(&model_from(params_json)?)))
+}
+
 /// Reflex parameter names (flat order) and their bounds.
 #[pyfunction]
 pub fn reflex_params() -> (Vec<&'static str>, Vec<[f64; 2]>) {
     (ReflexParams::NAMES.to_vec(), ReflexParams::BOUNDS.to_vec())
 }
 
-/// Simulate the reflex walker. Returns (dict of numpy arrays, summary JSON, events list).
+/// The recorded signals, by `Trajectory` field name.
+type Signals<'py> = Bound<'py, PyDict>;
+/// Contact events: (time, leg index, touchdown).
+type Events = Vec<(f64, usize, bool)>;
+
+/// Simulate the reflex walker. Returns (dict of numpy arrays, events, summary JSON).
 #[pyfunction]
 #[pyo3(signature = (params_json = None, seconds = 20.0, terrain_json = "\"flat\"", record_interval = 1e-3))]
 pub fn simulate<'py>(
@@ -51,26 +63,24 @@ pub fn simulate<'py>(
     seconds: f64,
     terrain_json: &str,
     record_interval: f64,
-) -> PyResult<(Bound<'py, PyDict>, String)> {
+) -> PyResult<(Signals<'py>, Events, String)> {
     guard(|| {
         if !(seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0) {
-            return Err(py_err(
-                "ConfigError",
-                format!("seconds = {seconds} must be in (0, 3600]"),
-            ));
+            return Err(exc::ConfigError::new_err(format!(
+                "seconds = {seconds} must be in (0, 3600]"
+            ))
+            .into());
         }
         let model = model_from(params_json)?;
         let terrain: Terrain = serde_json::from_str(terrain_json)
-            .map_err(|e| py_err("ConfigError", format!("terrain {terrain_json}: {e}")))?;
+            .map_err(|e| exc::ConfigError::new_err(format!("terrain {terrain_json}: {e}")))?;
         let opts = SimOptions {
             record_interval: Some(record_interval),
             terrain,
             ..SimOptions::default()
         };
-        let mut w = Walker::new(model, opts).map_err(|e| model_err(&e))?;
-        let summary = py
-            .detach(|| catch(|| w.run(seconds)))
-            .map_err(|p| py_err("InternalError", format!("Rust panic: {p}")))?;
+        let mut w = Walker::new(model, opts)?;
+        let summary = py.detach(|| catch(|| w.run(seconds)))?;
         let t = w.trajectory();
         let d = PyDict::new(py);
         d.set_item("time", PyArray1::from_slice(py, &t.time))?;
@@ -102,12 +112,11 @@ pub fn simulate<'py>(
             fibre_length,
             mtu_force
         );
-        let ev: Vec<(f64, usize, bool)> = w
+        let events: Events = w
             .events()
             .iter()
             .map(|e| (e.time, e.leg.index(), e.touchdown))
             .collect();
-        d.set_item("events", ev)?;
         // The engine's own gait analysis (the one `vpp evaluate` prints), so Python reports the
         // same R², IP and CF: from the default skip (docs/model.md §8.5), or over the second half of
         // a run shorter than twice that.
@@ -115,26 +124,19 @@ pub fn simulate<'py>(
             skip_seconds: DEFAULT_SKIP_SECONDS.min(0.5 * seconds),
             ..AnalysisOptions::default()
         };
-        let mut value =
-            serde_json::to_value(&summary).map_err(|e| py_err("InternalError", e.to_string()))?;
+        let mut value = serde_json::to_value(&summary)?;
         let (key, gait) = match analyze(t, w.model(), &analysis) {
-            Ok(m) => (
-                "analysis",
-                serde_json::to_value(&m).map_err(|e| py_err("InternalError", e.to_string()))?,
-            ),
+            Ok(m) => ("analysis", serde_json::to_value(&m)?),
             Err(e) => ("analysis_error", serde_json::Value::String(e.to_string())),
         };
         value[key] = gait;
-        Ok((d, value.to_string()))
+        Ok((d, events, value.to_string()))
     })
 }
 
 fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
     a.as_slice().map_err(|_| {
-        py_err(
-            "MetricsError",
-            format!("{name} must be a contiguous 1-D float64 array"),
-        )
+        exc::MetricsError::new_err(format!("{name} must be a contiguous 1-D float64 array"))
     })
 }
 
@@ -153,10 +155,10 @@ pub fn ip_r2_py(
             "vielemeyer" => IpMethod::default(),
             "lsq" => IpMethod::LeastSquares,
             other => {
-                return Err(py_err(
-                    "ConfigError",
-                    format!("method = {other:?} must be \"vielemeyer\" or \"lsq\""),
+                return Err(exc::ConfigError::new_err(format!(
+                    "method = {other:?} must be \"vielemeyer\" or \"lsq\""
                 ))
+                .into())
             }
         };
         let f = ip_r2(
@@ -165,8 +167,7 @@ pub fn ip_r2_py(
             slice("force_x", &force_x)?,
             slice("force_z", &force_z)?,
             m,
-        )
-        .map_err(metrics_err)?;
+        )?;
         Ok((f.ip_x, f.ip_z, f.r2.r2))
     })
 }
@@ -186,10 +187,10 @@ pub fn collision_fraction_py(
             "force_times_speed" => CollisionWeighting::ForceTimesSpeed,
             "uniform" => CollisionWeighting::Uniform,
             other => {
-                return Err(py_err(
-                    "ConfigError",
-                    format!("weighting = {other:?} must be \"force_times_speed\" or \"uniform\""),
+                return Err(exc::ConfigError::new_err(format!(
+                    "weighting = {other:?} must be \"force_times_speed\" or \"uniform\""
                 ))
+                .into())
             }
         };
         let c = collision_angles(
@@ -198,13 +199,14 @@ pub fn collision_fraction_py(
             slice("vel_x", &vel_x)?,
             slice("vel_z", &vel_z)?,
             w,
-        )
-        .map_err(metrics_err)?;
+        )?;
         Ok(c.collision_fraction)
     })
 }
 
-/// Panics on purpose, to test that a Rust panic becomes `InternalError`.
+/// Panics on purpose, to test that a Rust panic becomes `InternalError`. Only in builds with
+/// the `test-hooks` feature (the test venv's, scripts/python-env.sh), not in `pip install`s.
+#[cfg(feature = "test-hooks")]
 #[pyfunction]
 pub fn _panic_for_tests() -> PyResult<()> {
     guard(|| panic!("deliberate test panic"))

@@ -123,14 +123,21 @@ def test_protocol_errors():
         e.step(np.zeros(14, np.float32))
 
 
-def test_metrics_errors_and_panics_are_exceptions():
+def test_metrics_errors_are_exceptions():
     with pytest.raises(MetricsError):
         vppwalker.metrics.ip_r2([0.0], [0.0], [0.0], [1.0])
     with pytest.raises(MetricsError, match="1-D"):
         vppwalker.metrics.ip_r2(np.zeros((2, 2)), [0.0], [0.0], [1.0])
     with pytest.raises(ConfigError, match="method"):
         vppwalker.metrics.ip_r2([0, 1], [0, 0], [0, 1], [1, 1], method="best")
-    with pytest.raises(InternalError, match="deliberate test panic"):
+
+
+def test_a_rust_panic_becomes_internal_error():
+    # The test venv's build has the hook (scripts/python-env.sh: --features test-hooks); in CI a
+    # skip here fails the run (scripts/pytest-report.py).
+    if not hasattr(_core, "_panic_for_tests"):
+        pytest.skip("vppwalker._core built without the cargo feature test-hooks (maturin develop --features test-hooks)")
+    with pytest.raises(InternalError, match="a Rust panic was caught .*deliberate test panic"):
         _core._panic_for_tests()
     # The interpreter is still fine.
     assert vppwalker.VppWalkerEnv().reset(seed=0)[0].shape == (85,)

@@ -60,7 +60,12 @@ def test_short_ppo_run_logs_gait_metrics(tmp_path):
     cb = GaitMetricsCallback()
     model.learn(total_timesteps=3072, callback=cb)
     assert len(cb.history) == 3
-    assert all(row["episodes"] >= 0 for row in cb.history)
+    # 200-step episodes, 256 steps per env and rollout: every rollout ends at least one episode
+    # per env; the callback counts each ended episode once, as SB3's Monitor-style buffer does.
+    assert all(row["episodes"] >= 4 for row in cb.history), cb.history
+    assert min(sum(row["episodes"] for row in cb.history), 100) == len(model.ep_info_buffer)
+    for row in cb.history:
+        assert sum(v for k, v in row.items() if k.startswith("fall_")) == pytest.approx(1.0), row
     logged = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
     assert "gait/episodes" in logged
     assert any(k.startswith("gait/stride_r2") for k in logged), logged

@@ -1,5 +1,6 @@
 """simulate(), Trajectory.metrics(), metrics functions and parameter sets."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -45,6 +46,28 @@ def test_simulate_returns_numpy_trajectory_and_metrics():
     with pytest.raises(vppwalker.MetricsError):
         t.metrics("nope")
     assert len(t.events) > 4
+
+
+def test_trajectory_is_a_dataclass_with_a_typed_field_per_recorded_signal():
+    signals, events, summary = vppwalker._core.simulate(None, 0.3)
+    t = vppwalker.simulate(seconds=0.3)
+    assert dataclasses.is_dataclass(t)
+    names = {f.name for f in dataclasses.fields(t)}
+    # Every signal the engine records is a field (and nothing else is an array field).
+    assert set(signals) == set(t.arrays) == names - {"summary", "events", "body_weight"}
+    for k, v in signals.items():
+        np.testing.assert_array_equal(getattr(t, k), v)
+        assert getattr(t, k).dtype == v.dtype
+    assert t.contact.dtype == np.bool_ and t.q.dtype == np.float64
+    wall = {"wall_seconds", "realtime_factor"}  # the only parts of a run that vary
+    assert t.events == events
+    assert {k: v for k, v in t.summary.items() if k not in wall} == {
+        k: v for k, v in json.loads(summary).items() if k not in wall}
+    assert t.body_weight == vppwalker._core.body_weight()
+    with pytest.raises(AttributeError):
+        t.no_such_signal  # noqa: B018
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        t.q = t.qd
 
 
 def test_simulate_rejects_bad_terrain_and_seconds():

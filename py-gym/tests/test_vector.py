@@ -54,7 +54,7 @@ def test_results_do_not_depend_on_the_thread_count(mode):
 
 
 def test_same_step_autoreset_reports_final_obs_and_info():
-    vec = VppWalkerVectorEnv(num_envs=2, autoreset_mode="same_step", max_episode_seconds=0.02)
+    vec = VppWalkerVectorEnv(num_envs=2, autoreset_mode="same_step", max_episode_seconds=0.02, episode_info=True)
     assert vec.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
     vec.reset(seed=0)
     vec.step(np.zeros((2, 14), np.float32))

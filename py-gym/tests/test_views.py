@@ -1,5 +1,6 @@
-"""Step outputs are views of a ring of buffers Rust writes in place: what they alias, how long
-they stay valid, that they carry the same values as fresh copies, and that SB3 is not hurt."""
+"""With ``copy=False`` step outputs are views of a ring of buffers Rust writes in place: what
+they alias, how long they stay valid, that they carry the same values as fresh copies (the
+default), and that SB3 is not hurt."""
 
 import numpy as np
 import pytest
@@ -8,13 +9,14 @@ from vppwalker import VppWalkerEnv, VppWalkerVectorEnv, _core
 from vppwalker.errors import ConfigError
 
 KW = dict(max_episode_seconds=0.05)
+VIEWS = {"copy": False}
 
 
 def reset_pair(seed, a=None, b=None):
     """Two 2-env vector envs with keywords ``a`` and ``b`` (default: views, and fresh copies as
     the reference), reset with the same seed."""
     envs = [VppWalkerVectorEnv(num_envs=2, **(kw if kw is not None else dflt), **KW)
-            for kw, dflt in ((a, {}), (b, {"copy": True}))]
+            for kw, dflt in ((a, VIEWS), (b, {}))]
     for e in envs:
         e.reset(seed=seed)
     return envs
@@ -27,7 +29,7 @@ def actions(k, n, dim=14):
 
 @pytest.mark.parametrize("ring", [2, 3])
 def test_step_outputs_are_reused_views_that_live_for_ring_size_steps(ring):
-    vec = VppWalkerVectorEnv(num_envs=3, ring_size=ring, **KW)
+    vec = VppWalkerVectorEnv(num_envs=3, ring_size=ring, **VIEWS, **KW)
     vec.reset(seed=1)
     outs = [vec.step(actions(k, 3))[:4] for k in range(ring + 1)]
     kept = [tuple(a.copy() for a in out) for out in outs]
@@ -44,8 +46,8 @@ def test_step_outputs_are_reused_views_that_live_for_ring_size_steps(ring):
 
 def test_views_carry_the_same_values_as_copy_mode_including_autoresets():
     n = 3
-    views = VppWalkerVectorEnv(num_envs=n, **KW)
-    copies = VppWalkerVectorEnv(num_envs=n, copy=True, **KW)
+    views = VppWalkerVectorEnv(num_envs=n, **VIEWS, **KW)
+    copies = VppWalkerVectorEnv(num_envs=n, **KW)
     assert views._core.ring_size == 2 and copies._core.ring_size == 0
     a0, _ = views.reset(seed=9)
     b0, _ = copies.reset(seed=9)
@@ -64,7 +66,7 @@ def test_views_carry_the_same_values_as_copy_mode_including_autoresets():
 
 
 def test_reset_returns_a_fresh_array_that_steps_do_not_touch():
-    vec = VppWalkerVectorEnv(num_envs=2, **KW)
+    vec = VppWalkerVectorEnv(num_envs=2, **VIEWS, **KW)
     first, _ = vec.reset(seed=4)
     kept = first.copy()
     for k in range(3):
@@ -94,7 +96,7 @@ def test_a_reshaped_ring_array_is_replaced_not_written_out_of_shape():
 
 
 def test_strided_float32_actions_are_accepted():
-    vec, ref = reset_pair(5, a={"copy": True})
+    vec, ref = reset_pair(5, a={})
     wide = np.zeros((2, 28), np.float32)
     wide[:, ::2] = actions(0, 2)
     assert np.array_equal(vec.step(wide[:, ::2])[0], ref.step(actions(0, 2))[0])
@@ -106,7 +108,7 @@ def test_default_info_is_empty_until_an_episode_ends_and_terms_come_on_request()
         *_, trunc, info = vec.step(actions(k, 2))
         *_, info_t = with_terms.step(actions(k, 2))
         terms = vec.reward_terms()
-        assert set(terms) == set(_core.reward_term_names())
+        assert set(terms) == set(_core.REWARD_TERMS)
         for name, col in info_t["reward_terms"].items():
             assert np.array_equal(col, terms[name])
         if not trunc.any():
@@ -159,7 +161,7 @@ def test_sb3_rollout_buffer_holds_the_observations_the_env_returned():
             return obs, rew, dones, infos
 
     n, steps = 2, 32
-    env = Record(make_vec_env(n, max_episode_seconds=0.12, num_threads=1))
+    env = Record(make_vec_env(n, max_episode_seconds=0.12, num_threads=1, **VIEWS))
     model = PPO("MlpPolicy", env, n_steps=steps, batch_size=steps * n, n_epochs=1, device="cpu", seed=0)
     # One rollout and one update; the update reads the buffer but leaves its rows as stored.
     model.learn(total_timesteps=steps * n)

@@ -1,20 +1,28 @@
 """Type stubs of the compiled core ``vppwalker._core`` (hand-written; see src/*.rs)."""
 
-from typing import Optional, Sequence, final
+from typing import Any, Optional, Sequence, final
 
 import numpy as np
 import numpy.typing as npt
 from typing_extensions import Self
 
 __all__ = [
-    "__version__", "build_profile", "obs_version", "BatchEnv", "end_reason_names", "reward_term_names",
-    "gait_stat_names", "default_spec_json", "default_params_json", "check_params_json", "reflex_params",
-    "simulate", "ip_r2", "collision_fraction", "_panic_for_tests",
+    "__version__", "build_profile", "obs_version", "END_REASONS", "REWARD_TERMS", "GAIT_STATS", "BatchEnv",
+    "default_spec_json", "obs_bounds", "body_weight", "default_params_json", "check_params_json", "reflex_params",
+    "simulate", "ip_r2", "collision_fraction",
 ]
+# Builds with the cargo feature `test-hooks` (the test venv, scripts/python-env.sh) also have
+# `_panic_for_tests() -> None`, which panics inside the guard; it is not part of this stub.
 
 __version__: str
 build_profile: str
 obs_version: int
+END_REASONS: tuple[str, ...]
+"""Names of the ``BatchEnv.reason()`` codes (index 0 ``none``: running)."""
+REWARD_TERMS: tuple[str, ...]
+"""Names of the reward terms, the columns of ``BatchEnv.terms()``."""
+GAIT_STATS: tuple[str, ...]
+"""Names of the gait statistics, the columns of ``BatchEnv.gait()``."""
 
 @final
 class BatchEnv:
@@ -39,6 +47,8 @@ class BatchEnv:
     def last_step_seconds(self) -> float: ...
     @property
     def ring_size(self) -> int: ...
+    @property
+    def body_weight(self) -> float: ...
     def obs_bounds(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]: ...
     def spec_json(self) -> str: ...
     def obs_names(self) -> list[str]: ...
@@ -57,14 +67,16 @@ class BatchEnv:
     def gait(self) -> npt.NDArray[np.float64]: ...
     def pose(self, i: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], float, float]: ...
 
-def end_reason_names() -> list[str]: ...
-def reward_term_names() -> list[str]: ...
-def gait_stat_names() -> list[str]: ...
 def default_spec_json() -> str: ...
+def obs_bounds(spec_json: str) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """(low, high) observation bounds of the env ``spec_json`` configures, without building one."""
+def body_weight(params_json: Optional[str] = None) -> float:
+    """m·g (N) of a parameter set (default GH2010)."""
 def default_params_json() -> str: ...
 def check_params_json(text: str) -> str: ...
 def reflex_params() -> tuple[list[str], list[list[float]]]: ...
-def simulate(params_json: Optional[str] = None, seconds: float = 20.0, terrain_json: str = '"flat"', record_interval: float = 1e-3) -> tuple[dict[str, object], str]: ...
+def simulate(params_json: Optional[str] = None, seconds: float = 20.0, terrain_json: str = '"flat"', record_interval: float = 1e-3) -> tuple[dict[str, npt.NDArray[Any]], list[tuple[float, int, bool]], str]:
+    """(signals by ``vppwalker.Trajectory`` field name, contact events (time, leg, touchdown),
+    summary JSON)."""
 def ip_r2(cop_x: npt.NDArray[np.float64], cop_z: npt.NDArray[np.float64], force_x: npt.NDArray[np.float64], force_z: npt.NDArray[np.float64], method: str = "vielemeyer") -> tuple[float, float, float]: ...
 def collision_fraction(force_x: npt.NDArray[np.float64], force_z: npt.NDArray[np.float64], vel_x: npt.NDArray[np.float64], vel_z: npt.NDArray[np.float64], weighting: str = "force_times_speed") -> float: ...
-def _panic_for_tests() -> None: ...

@@ -55,3 +55,10 @@ def as_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
     if arr.shape != shape:
         raise ActionError(f"actions have shape {arr.shape}, expected {shape}")
     return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+def check_ring_size(ring_size: Any, least: int) -> int:
+    """``ring_size`` (the view sets of ``copy=False``) as an int >= ``least``, else ConfigError."""
+    if not isinstance(ring_size, (int, np.integer)) or isinstance(ring_size, bool) or ring_size < least:
+        raise ConfigError(f"ring_size = {ring_size!r} must be an int >= {least} (copy=True for fresh arrays)")
+    return int(ring_size)

@@ -9,25 +9,27 @@ import numpy as np
 from gymnasium import spaces
 
 from . import _core, render as _render
+from ._batch import ENGINE, stride_info
 from ._spec import as_actions, spec_json
 from .errors import ConfigError
 
 __all__ = ["VppWalkerEnv"]
 
-_REASONS = _core.end_reason_names()
-_TERMS = _core.reward_term_names()
-_GAIT = _core.gait_stat_names()
-_GRAVITY = 9.81
 
-
-def spaces_of(core: Any) -> tuple[spaces.Box, spaces.Box]:
+def spaces_of(core: _core.BatchEnv) -> tuple[spaces.Box, spaces.Box]:
     """Single-env observation and action spaces of a core BatchEnv. The observation bounds come
     from the physics and the fall criteria (``_core.BatchEnv.obs_bounds``; the layout docs say
     which component gets which); unbounded components span the finite float32 range."""
-    low, high = core.obs_bounds()
-    obs = spaces.Box(low, high, shape=(core.obs_dim,), dtype=np.float32)
-    low, high = core.action_bounds
-    act = spaces.Box(np.float32(low), np.float32(high), shape=(core.act_dim,), dtype=np.float32)
+    return make_spaces(core.obs_bounds(), core.action_bounds, core.act_dim)
+
+
+def make_spaces(obs_bounds: tuple[Any, Any], action_bounds: tuple[float, float],
+                act_dim: int) -> tuple[spaces.Box, spaces.Box]:
+    """Observation and action ``Box`` spaces from per-component observation bounds and the one
+    action range every component shares (float32, as the env's arrays)."""
+    low, high = (np.asarray(b, dtype=np.float32) for b in obs_bounds)
+    obs = spaces.Box(low, high, shape=low.shape, dtype=np.float32)
+    act = spaces.Box(np.float32(action_bounds[0]), np.float32(action_bounds[1]), shape=(act_dim,), dtype=np.float32)
     return obs, act
 
 
@@ -36,9 +38,9 @@ def check_render_mode(render_mode: str | None) -> None:
         raise ConfigError(f"render_mode = {render_mode!r} must be None or 'rgb_array'")
 
 
-def render_env(core: Any, i: int, body_weight: float) -> np.ndarray:
+def render_env(core: _core.BatchEnv, i: int) -> np.ndarray:
     points, forces, edge, drop = core.pose(i)
-    return _render.draw(points, forces, body_weight, edge, drop)
+    return _render.draw(points, forces, core.body_weight, edge, drop)
 
 
 class VppWalkerEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -77,7 +79,6 @@ class VppWalkerEnv(gym.Env[np.ndarray, np.ndarray]):
         self.obs_version: int = self._core.obs_version
         self.dt: float = self._core.dt
         self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.dt)))
-        self._body_weight = _body_weight(self._core)
         self._seeded = False
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -92,36 +93,19 @@ class VppWalkerEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = as_actions(action, (self._core.act_dim,))
         obs, rew, term, trunc, ended, strides = self._core.step(a[None, :])
-        info: dict[str, Any] = {"reward_terms": dict(zip(_TERMS, self._core.terms()[0].tolist()))}
+        info: dict[str, Any] = {"reward_terms": dict(zip(ENGINE.terms, self._core.terms()[0].tolist()))}
         if strides:
             info["stride"] = stride_info(self._core.gait()[0])
         if ended:
-            info["reason"] = _REASONS[int(self._core.reason()[0])]
-            info["gait"] = _finite(dict(zip(_GAIT, self._core.gait()[0].tolist())))
+            info["reason"] = ENGINE.reasons[int(self._core.reason()[0])]
+            info["gait"] = _finite(dict(zip(ENGINE.gait, self._core.gait()[0].tolist())))
         return obs[0], float(rew[0]), bool(term[0]), bool(trunc[0]), info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        return render_env(self._core, 0, self._body_weight)
-
-
-def stride_info(gait_row: np.ndarray) -> dict[str, float]:
-    """The per-stride numbers of one env's gait-stat row: ``r2``, ``ip_height``, ``cf`` and
-    ``mos`` (margin of stability, m) of the stride that just completed; NaN for a statistic the
-    row lacks (a remote server built before it existed)."""
-    g = dict(zip(_GAIT, gait_row.tolist()))
-    keys = {"r2": "stride_r2", "ip_height": "stride_ip_height", "cf": "stride_cf", "mos": "stride_mos"}
-    return {k: g.get(name, float("nan")) for k, name in keys.items()}
+        return render_env(self._core, 0)
 
 
 def _finite(d: dict[str, float]) -> dict[str, float]:
     return {k: v for k, v in d.items() if np.isfinite(v)}
-
-
-def _body_weight(core: Any) -> float:
-    import json
-
-    body = json.loads(core.spec_json())["model"]["body"]
-    mass = body["foot_mass"] * 2 + body["shank_mass"] * 2 + body["thigh_mass"] * 2 + body["hat_mass"]
-    return float(mass) * _GRAVITY

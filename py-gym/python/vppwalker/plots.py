@@ -34,7 +34,6 @@ __all__ = ["ip_plot", "stance_plot", "fig4", "animate", "save", "skeleton", "IP_
 IP_R2 = 0.6
 """R² above which a gait counts as having an intersection point (the shaded region of Fig. 4)."""
 
-_G = 9.81
 _LOADED = 1.0  # N; a leg with more vertical GRF than this is in contact (as Trajectory.metrics)
 _LEFT_C, _RIGHT_C, _GRF_C = "tab:blue", "tab:red", "tab:green"
 
@@ -46,12 +45,6 @@ def save(fig: Figure, path: "str | os.PathLike[str]", dpi: int = 100) -> Path:
     fig.savefig(p, dpi=dpi)
     plt.close(fig)
     return p
-
-
-def _body_weight(traj: Trajectory) -> float:
-    """Body weight (N) from the mean vertical GRF of the whole walk (≈ m·g for a steady gait)."""
-    total = traj.grf[:, 1] + traj.grf[:, 3]
-    return float(total.mean()) if total.mean() > 0 else _G * 80.0
 
 
 def _analysis_window(traj: Trajectory) -> slice:
@@ -80,7 +73,7 @@ def ip_plot(traj: Trajectory, ax: Axes | None = None, every: int = 10, scale: fl
     fig = cast(Figure, ax.figure) if ax is not None else plt.figure(figsize=(4.8, 6.0))
     ax = ax if ax is not None else fig.add_subplot(1, 1, 1)
     x, z, fx, fz = _single_support(traj, _analysis_window(traj))
-    bw = _body_weight(traj)
+    bw = traj.body_weight
     sel = slice(None, None, max(1, int(every)))
     xs, zs, us, ws = x[sel], z[sel], fx[sel] / bw * scale, fz[sel] / bw * scale
     ax.plot(np.stack([xs, xs + us]), np.stack([zs, zs + ws]), color=_GRF_C, lw=0.6, alpha=0.6)
@@ -129,7 +122,7 @@ def stance_plot(traj: Trajectory, leg: int = 1) -> Figure:
     other = 2 * (1 - leg)
     pct = (traj.time[w] - traj.time[i0]) / max(traj.time[i1] - traj.time[i0], 1e-12) * 100.0
     single = traj.grf[w, other + 1] <= _LOADED
-    bw = _body_weight(traj)
+    bw = traj.body_weight
     series = [
         ("CoP − CoM, x (m)", traj.cop[w, s] - traj.com[w, 0]),
         ("CoM height (m)", traj.com[w, 1]),
@@ -263,7 +256,7 @@ def animate(traj: Trajectory, path: "str | os.PathLike[str]", fps: int = 30, sec
     idx = _frame_indices(traj, fps, seconds)
     m = traj.metrics()
     ip = np.array([m["ip_x"], m["ip_z"]]) if "r2" in m else None
-    bw = _body_weight(traj)
+    bw = traj.body_weight
     body = _params.default()["body"]
     dpi = 100
     fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)

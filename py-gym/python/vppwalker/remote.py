@@ -23,16 +23,16 @@ import queue
 import random
 import time
 from dataclasses import dataclass
-from typing import Any, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Iterator, Sequence
 
 import numpy as np
 import zenoh
-from gymnasium import spaces
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _core, wire
-from .envs import spaces_of
+from ._batch import BatchVectorEnv, Names
+from .envs import make_spaces
 from .errors import VppWalkerError
 
 __all__ = [
@@ -260,10 +260,47 @@ def _servers(session: zenoh.Session, servers: Sequence[str] | None, namespace: s
     return [RemoteServer(session, n, namespace, timeout, stream) for n in names]
 
 
-_F32 = np.dtype(np.float32)
+class _Replies:
+    """One remote batch step's outputs (the servers' replies, concatenated in server order),
+    readable like a ``_core.BatchEnv`` after its step (``_batch.BatchOutputs``)."""
+
+    def __init__(self, r: dict[str, np.ndarray], obs_dim: int) -> None:
+        self._r, self._obs_dim = r, obs_dim
+
+    def reason(self) -> np.ndarray:
+        return self._r["reason"]
+
+    def terms(self) -> np.ndarray:
+        return self._r["terms"]
+
+    def gait(self) -> np.ndarray:
+        return self._r["gait"]
+
+    def episode_return(self) -> np.ndarray:
+        return self._r["episode_return"]
+
+    def episode_length(self) -> np.ndarray:
+        return self._r["episode_length"]
+
+    def stride_done(self) -> np.ndarray:
+        return self._r["stride_done"].astype(bool)
+
+    def final_obs(self) -> np.ndarray:
+        """Zero rows where no server sent any (PROTOCOL.md: only a same-step reset has them)."""
+        f = self._r.get("final_obs")
+        return f if f is not None else np.zeros((len(self._r["obs"]), self._obs_dim), np.float32)
 
 
-class RemoteVectorEnv(VectorEnv):
+def observation_bounds(info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """A server's observation bounds: ``info.obs_low``/``obs_high``, or, from servers that do
+    not send them, computed from ``info.spec`` by this build's engine (``_core.obs_bounds``)."""
+    if "obs_low" in info and "obs_high" in info:
+        return np.array(info["obs_low"], dtype=np.float32), np.array(info["obs_high"], dtype=np.float32)
+    spec = info["spec"] if isinstance(info["spec"], str) else json.dumps(info["spec"])
+    return _core.obs_bounds(spec)
+
+
+class RemoteVectorEnv(BatchVectorEnv):
     """Walkers on one or several ``vpp-bridge`` servers as one ``VectorEnv``.
 
     ``servers``: names (default: every server discovered in ``namespace``; ``expect`` waits for
@@ -271,15 +308,15 @@ class RemoteVectorEnv(VectorEnv):
     open ``session``. The servers' spaces must agree. Steps go to all servers at once; a server
     that does not answer within ``timeout`` raises ``ServerGone`` naming it. ``step_stream``:
     step over each server's step stream (``None``: where offered; see ``RemoteServer``).
-    ``info_terms``: put the per-term rewards in ``info["reward_terms"]`` every step (off by
-    default, as in ``VppWalkerVectorEnv``; ``last["terms"]`` has them either way).
+    ``info_terms`` and ``episode_info`` as in ``VppWalkerVectorEnv`` (off by default;
+    ``last["terms"]`` has the per-term rewards either way). Every array returned is fresh.
     """
 
     def __init__(self, servers: Sequence[str] | None = None, *, namespace: str = "default",
                  endpoints: Sequence[str] | str = (DEFAULT_ENDPOINT,), session: zenoh.Session | None = None,
                  config: zenoh.Config | None = None, autoreset_mode: AutoresetMode = AutoresetMode.NEXT_STEP,
                  timeout: float = 10.0, expect: int | None = None, info_terms: bool = False,
-                 step_stream: bool | None = None) -> None:
+                 episode_info: bool = False, step_stream: bool | None = None) -> None:
         self._own = session is None
         self.session = session if session is not None else connect(endpoints, config)
         try:
@@ -297,10 +334,8 @@ class RemoteVectorEnv(VectorEnv):
         self.obs_dim, self.act_dim = int(first["obs_dim"]), int(first["act_dim"])
         # The bounds follow from the servers' spec (model limits, fall criteria): the same space
         # as the local env of that spec.
-        spec = first["spec"] if isinstance(first["spec"], str) else json.dumps(first["spec"])
-        self.single_observation_space = spaces_of(_core.BatchEnv(spec, 1, "disabled", 1, 0))[0]
-        self.single_action_space = spaces.Box(np.float32(first["action_low"]), np.float32(first["action_high"]),
-                                              shape=(self.act_dim,), dtype=np.float32)
+        self.single_observation_space, self.single_action_space = make_spaces(
+            observation_bounds(first), (first["action_low"], first["action_high"]), self.act_dim)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.dt = float(first["dt"])
@@ -308,11 +343,9 @@ class RemoteVectorEnv(VectorEnv):
         self._mode = autoreset_mode
         self.metadata = {"autoreset_mode": autoreset_mode, "render_modes": []}
         self.render_mode = None
-        self._terms: list[str] = list(first["reward_terms"])
-        self._gait: list[str] = list(first["gait_stats"])
-        self._reasons: list[str] = list(first["end_reasons"])
-        self._info_terms = info_terms
-        self._seeded = False
+        self._names = Names(list(first["end_reasons"]), list(first["reward_terms"]), list(first["gait_stats"]))
+        self._info_terms = bool(info_terms)
+        self._episode_info = bool(episode_info)
         self.last: dict[str, np.ndarray] = {}
 
     # -- protocol ---------------------------------------------------------------------------
@@ -322,22 +355,13 @@ class RemoteVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        if isinstance(seed, Sequence):
-            if len(seed) != self.num_envs:
-                raise RemoteError(f"{len(seed)} seeds given for {self.num_envs} envs", "config")
-            super().reset(seed=None)
-            seeds: list[int | None] = list(seed)
-        else:
-            super().reset(seed=seed)
-            if seed is None and not self._seeded:
-                seed = int(self.np_random.integers(0, 2**62))
-            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
-        self._seeded = True
+        s = self._seed_arg(seed)
+        seeds = s if isinstance(s, list) else [None if s is None else s + i for i in range(self.num_envs)]
         fields = []
-        for k, s in enumerate(self.servers):
+        for k, srv in enumerate(self.servers):
             part = seeds[self._offsets[k]:self._offsets[k + 1]]
             fields.append({
-                "session": np.uint64(s.session_id), "autoreset": np.uint8(_MODES[self._mode]),
+                "session": np.uint64(srv.session_id), "autoreset": np.uint8(_MODES[self._mode]),
                 "seeds": np.array([0 if v is None else v for v in part], dtype=np.uint64),
                 "seeds_set": np.array([v is not None for v in part], dtype=np.uint8),
             })
@@ -366,32 +390,16 @@ class RemoteVectorEnv(VectorEnv):
         self.last = out
         return out
 
-    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    def step_batch(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, _Replies]:
+        """One step of every server: fresh (obs, reward, terminated, truncated) and the rest of
+        the replies (``_batch.BatchOutputs``)."""
         r = self._step_raw(actions)
-        obs = r["obs"].astype(np.float32, copy=True)
-        term, trunc = r["terminated"].astype(bool), r["truncated"].astype(bool)
-        info: dict[str, Any] = {}
-        if self._info_terms:
-            info["reward_terms"] = {k: r["terms"][:, j].copy() for j, k in enumerate(self._terms)}
-            info["_reward_terms"] = np.ones(self.num_envs, dtype=bool)
-        if term.any() or trunc.any():
-            done = term | trunc
-            ended = {
-                "reason": np.array([self._reasons[c] for c in r["reason"]], dtype=object), "_reason": done.copy(),
-                "episode": {"r": r["episode_return"].copy(), "l": r["episode_length"].astype(np.int64)},
-                "_episode": done.copy(),
-                "gait": {k: r["gait"][:, j].copy() for j, k in enumerate(self._gait)}, "_gait": done.copy(),
-            }
-            if self._mode == AutoresetMode.SAME_STEP:
-                fo = np.empty(self.num_envs, dtype=object)
-                final = r.get("final_obs")
-                for i in range(self.num_envs):
-                    fo[i] = final[i].copy() if done[i] and final is not None else None
-                info["final_obs"], info["_final_obs"] = fo, done.copy()
-                info["final_info"], info["_final_info"] = ended, done.copy()
-            else:
-                info.update(ended)
-        return obs, r["reward"].astype(np.float64, copy=True), term, trunc, info
+        return (r["obs"].astype(np.float32, copy=False), r["reward"].astype(np.float64, copy=False),
+                r["terminated"].astype(bool), r["truncated"].astype(bool), _Replies(r, self.obs_dim))
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        obs, rew, term, trunc, out = self.step_batch(actions)
+        return obs, rew, term, trunc, self._info(out, term, trunc, bool(term.any() or trunc.any()))
 
     def close_extras(self, **kwargs: Any) -> None:
         for s in getattr(self, "servers", []):
@@ -401,70 +409,43 @@ class RemoteVectorEnv(VectorEnv):
             self._own = False  # closed: a second close does nothing
 
 
-try:
-    from stable_baselines3.common.vec_env import VecEnv as _SB3VecEnv
-except ImportError:  # SB3 is optional
-    _SB3VecEnv = None  # type: ignore[misc,assignment]
+class _NeedsSB3:
+    """Stands in for SB3's ``VecEnv`` when stable-baselines3 is not installed: the class
+    exists (``from vppwalker.remote import *`` works), creating one raises ImportError."""
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Any:
+        raise ImportError(f"{cls.__name__} needs stable-baselines3: pip install 'vppwalker[sb3]'")
 
 
-if _SB3VecEnv is not None:
-    class RemoteVecEnv(_SB3VecEnv):  # type: ignore[misc,valid-type]
-        """Remote walkers behind SB3's ``VecEnv`` (same-step autoreset on the servers).
-        Keywords as for ``RemoteVectorEnv``."""
+if TYPE_CHECKING:
+    from .sb3 import BatchStep, BatchVecEnv
+else:
+    try:
+        from .sb3 import BatchStep, BatchVecEnv
+    except ImportError:  # SB3 is optional
+        BatchVecEnv, BatchStep = _NeedsSB3, tuple
 
-        def __init__(self, servers: Sequence[str] | None = None, **kwargs: Any) -> None:
-            kwargs["autoreset_mode"] = AutoresetMode.SAME_STEP
-            self._env = RemoteVectorEnv(servers, **kwargs)
-            self.render_mode = None
-            super().__init__(self._env.num_envs, self._env.single_observation_space, self._env.single_action_space)
-            self._actions: np.ndarray | None = None
-            self._t0 = time.time()
 
-        def reset(self) -> np.ndarray:
-            seeds = list(self._seeds) if self._seeds else None
-            if seeds is not None and all(s is None for s in seeds):
-                seeds = None
-            obs, _ = self._env.reset(seed=seeds)
-            self._reset_seeds()
-            self._reset_options()
-            self.reset_infos = [{} for _ in range(self.num_envs)]
-            return obs
+class RemoteVecEnv(BatchVecEnv):
+    """Remote walkers behind SB3's ``VecEnv`` (same-step autoreset on the servers; needs
+    stable-baselines3). Keywords as for ``RemoteVectorEnv``; every array returned is fresh."""
 
-        def step_async(self, actions: np.ndarray) -> None:
-            self._actions = actions
+    def __init__(self, servers: Sequence[str] | None = None, **kwargs: Any) -> None:
+        kwargs["autoreset_mode"] = AutoresetMode.SAME_STEP
+        self._env = RemoteVectorEnv(servers, **kwargs)
+        e = self._env
+        super().__init__(e.num_envs, e.single_observation_space, e.single_action_space, dt=e.dt,
+                         obs_names=e.obs_names, names=e._names)
 
-        def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
-            from .sb3 import same_step_infos
+    def _reset_batch(self, seeds: list[int | None]) -> np.ndarray:
+        return self._env.reset(seed=seeds)[0]
 
-            r = self._env._step_raw(self._actions)
-            term, trunc = r["terminated"].astype(bool), r["truncated"].astype(bool)
-            dones = term | trunc
-            stride = r["stride_done"].astype(bool)
-            if dones.any() or stride.any():
-                final = r.get("final_obs", np.zeros((self.num_envs, self._env.obs_dim), np.float32))
-                infos = same_step_infos(term, trunc, stride, r["gait"], final, r["reason"], r["episode_return"],
-                                        r["episode_length"], self._t0)
-            else:
-                infos = [{} for _ in range(self.num_envs)]
-            return r["obs"].astype(np.float32, copy=True), r["reward"].astype(np.float32), dones, infos
+    def _step_batch(self, actions: Any) -> BatchStep:
+        obs, rew, term, trunc, out = self._env.step_batch(actions)
+        return obs, rew, term, trunc, out, bool(term.any() or trunc.any() or out.stride_done().any())
 
-        def close(self) -> None:
-            self._env.close()
-
-        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-            values = {"render_mode": None, "dt": self._env.dt, "obs_names": self._env.obs_names}
-            if attr_name not in values:
-                raise AttributeError(f"RemoteVecEnv sub-envs have no attribute {attr_name!r}")
-            return [values[attr_name] for _ in self._get_indices(indices)]
-
-        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-            raise AttributeError(f"RemoteVecEnv sub-envs are configured on the server; cannot set {attr_name!r}")
-
-        def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
-            raise AttributeError(f"RemoteVecEnv sub-envs have no method {method_name!r}")
-
-        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-            return [False for _ in self._get_indices(indices)]
+    def close(self) -> None:
+        self._env.close()
 
 
 class RemoteEvaluator:

@@ -12,47 +12,51 @@ from collections import Counter
 from typing import Any, Iterable, Sequence
 
 import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from . import _core
-from ._spec import as_actions, spec_json
-from .envs import _body_weight, check_render_mode, render_env, spaces_of, stride_info
-from .errors import ConfigError
+from ._batch import ENGINE, BatchOutputs, Names, same_step_infos
+from ._spec import as_actions, check_ring_size, spec_json
+from .envs import check_render_mode, render_env, spaces_of
 
-__all__ = ["VppWalkerVecEnv", "make_vec_env", "same_step_infos", "GaitMetricsCallback"]
+__all__ = ["BatchVecEnv", "VppWalkerVecEnv", "make_vec_env", "GaitMetricsCallback"]
 
-_REASONS = _core.end_reason_names()
-_GAIT = _core.gait_stat_names()
+#: What a batch step returns to ``BatchVecEnv``: (obs, reward, terminated, truncated, the rest
+#: of the outputs, whether any episode ended or stride completed).
+BatchStep = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, BatchOutputs, bool]
 
 
-class VppWalkerVecEnv(VecEnv):
-    """N walkers batched in Rust behind SB3's ``VecEnv`` interface.
+class BatchVecEnv(VecEnv):
+    """SB3's ``VecEnv`` over a same-step-autoreset batch (base of ``VppWalkerVecEnv`` and
+    ``vppwalker.remote.RemoteVecEnv``): seeding, ``step_async``/``step_wait`` with SB3's infos
+    (``same_step_infos``), and the sub-env queries: ``get_attr`` of ``render_mode``, ``dt`` and
+    ``obs_names``; the sub-envs are configured at construction (``set_attr`` raises), have no
+    wrappers and no methods but ``render`` where the batch can draw. A subclass implements
+    ``_reset_batch``, ``_step_batch`` and ``close``."""
 
-    Like ``VppWalkerVectorEnv``, ``step`` returns observations (and dones) as views of a ring of
-    ``ring_size`` buffer sets Rust writes in place: valid until ``ring_size`` more steps.
-    SB3's on-policy loop reads step k's ``_last_obs`` and ``dones`` after step k + 1, so
-    ``ring_size`` must be at least 2 (0 = fresh arrays every step). Rewards are a fresh float32
-    array (PPO adds the bootstrap value into it in place), ``reset`` returns a fresh array and
-    ``infos[i]["terminal_observation"]`` is a copy."""
-
-    def __init__(self, n_envs: int = 1, num_threads: int | None = None, render_mode: str | None = None,
-                 max_episode_steps: int | None = None, ring_size: int = 2, **kwargs: Any) -> None:
-        check_render_mode(render_mode)
-        if not isinstance(ring_size, (int, np.integer)) or isinstance(ring_size, bool) or ring_size == 1 or ring_size < 0:
-            raise ConfigError(f"ring_size = {ring_size!r}: SB3 keeps the previous step's observation, "
-                              "so it must be 0 (fresh arrays) or >= 2")
-        # SB3's VecEnv.__init__ calls get_attr("render_mode"): set the handle first.
-        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), int(n_envs), "same_step", num_threads,
-                                    int(ring_size))
+    def __init__(self, num_envs: int, observation_space: spaces.Space[Any], action_space: spaces.Space[Any],
+                 *, dt: float, obs_names: Sequence[str], names: Names = ENGINE, render_mode: str | None = None) -> None:
+        # SB3's VecEnv.__init__ calls get_attr("render_mode"): set what it reads first.
         self.render_mode = render_mode
-        obs_space, act_space = spaces_of(self._core)
-        super().__init__(int(n_envs), obs_space, act_space)
-        self._act_shape = (self.num_envs, self._core.act_dim)
+        self._attrs: dict[str, Any] = {"render_mode": render_mode, "dt": float(dt), "obs_names": list(obs_names)}
+        self._names = names
         self._actions: np.ndarray | None = None
         self._t0 = time.time()
         self._seeded = False
-        self._body_weight = _body_weight(self._core)
+        super().__init__(num_envs, observation_space, action_space)
+
+    def _reset_batch(self, seeds: list[int | None]) -> np.ndarray:
+        """Reset env i with ``seeds[i]`` (None: continue its generator); the first obs."""
+        raise NotImplementedError
+
+    def _step_batch(self, actions: Any) -> BatchStep:
+        raise NotImplementedError
+
+    def _render(self, i: int) -> np.ndarray:
+        """Env ``i`` as an rgb_array; by default the batch cannot draw."""
+        raise AttributeError(f"{type(self).__name__} sub-envs have no method 'render'")
 
     def reset(self) -> np.ndarray:
         seeds: list[int | None] = list(self._seeds) if self._seeds else [None] * self.num_envs
@@ -60,7 +64,7 @@ class VppWalkerVecEnv(VecEnv):
             base = int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0] >> 2)
             seeds = [base + i for i in range(self.num_envs)]
         self._seeded = True
-        obs = self._core.reset(seeds=[None if s is None else int(s) for s in seeds])
+        obs = self._reset_batch([None if s is None else int(s) for s in seeds])
         self._reset_seeds()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]
@@ -70,60 +74,68 @@ class VppWalkerVecEnv(VecEnv):
         self._actions = actions
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
-        core = self._core
-        obs, rew, term, trunc, ended, strides = core.step(as_actions(self._actions, self._act_shape))
-        dones = term | trunc
-        if ended or strides:
-            infos = same_step_infos(term, trunc, core.stride_done(), core.gait(), core.final_obs(), core.reason(),
-                                    core.episode_return(), core.episode_length(), self._t0)
+        obs, rew, term, trunc, out, events = self._step_batch(self._actions)
+        if events:
+            infos = same_step_infos(out, term, trunc, self._names, self._t0)
         else:
             infos = [{} for _ in range(self.num_envs)]
-        return obs, rew.astype(np.float32), dones, infos
+        return obs, rew.astype(np.float32), term | trunc, infos
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        if attr_name not in self._attrs:
+            raise AttributeError(f"{type(self).__name__} sub-envs have no attribute {attr_name!r}")
+        return [self._attrs[attr_name] for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        raise AttributeError(f"{type(self).__name__} sub-envs are configured at construction; cannot set {attr_name!r}")
+
+    def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
+        if method_name == "render":
+            return [self._render(i) for i in self._get_indices(indices)]
+        raise AttributeError(f"{type(self).__name__} sub-envs have no method {method_name!r}")
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
+class VppWalkerVecEnv(BatchVecEnv):
+    """N walkers batched in Rust behind SB3's ``VecEnv`` interface.
+
+    Like SB3's own VecEnvs, ``step`` returns fresh arrays by default (``copy=True``): a callback
+    or wrapper may keep them. ``copy=False`` opts into the views of ``VppWalkerVectorEnv``:
+    observations written in place into a ring of ``ring_size`` buffer sets, valid until
+    ``ring_size`` more steps. SB3's on-policy loop reads step k's ``_last_obs`` after step k + 1
+    (and copies it into its rollout buffer), so ``ring_size`` must be at least 2. Rewards and
+    dones are fresh either way (PPO adds the bootstrap value into the rewards in place),
+    ``reset`` returns a fresh array and ``infos[i]["terminal_observation"]`` is a copy."""
+
+    def __init__(self, n_envs: int = 1, num_threads: int | None = None, render_mode: str | None = None,
+                 max_episode_steps: int | None = None, copy: bool = True, ring_size: int = 2, **kwargs: Any) -> None:
+        check_render_mode(render_mode)
+        # SB3 keeps the previous step's observation: one set of views would not do.
+        ring = check_ring_size(ring_size, 2)
+        self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), int(n_envs), "same_step", num_threads,
+                                    0 if copy else ring)
+        obs_space, act_space = spaces_of(self._core)
+        super().__init__(int(n_envs), obs_space, act_space, dt=self._core.dt, obs_names=self._core.obs_names(),
+                         render_mode=render_mode)
+        self._act_shape = (self.num_envs, self._core.act_dim)
+
+    def _reset_batch(self, seeds: list[int | None]) -> np.ndarray:
+        return self._core.reset(seeds=seeds)
+
+    def _step_batch(self, actions: Any) -> BatchStep:
+        obs, rew, term, trunc, ended, strides = self._core.step(as_actions(actions, self._act_shape))
+        return obs, rew, term, trunc, self._core, bool(ended or strides)
+
+    def _render(self, i: int) -> np.ndarray:
+        return render_env(self._core, i)
 
     def close(self) -> None:
         pass
 
-    def _indices(self, indices: Any) -> Sequence[int]:
-        return list(self._get_indices(indices))
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        values = {"render_mode": self.render_mode, "dt": self._core.dt, "obs_names": list(self._core.obs_names())}
-        if attr_name not in values:
-            raise AttributeError(f"VppWalkerVecEnv sub-envs have no attribute {attr_name!r}")
-        return [values[attr_name] for _ in self._indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        raise AttributeError(f"VppWalkerVecEnv sub-envs are configured at construction; cannot set {attr_name!r}")
-
-    def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
-        if method_name == "render":
-            return [render_env(self._core, i, self._body_weight) for i in self._indices(indices)]
-        raise AttributeError(f"VppWalkerVecEnv sub-envs have no method {method_name!r}")
-
-    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        return [False for _ in self._indices(indices)]
-
     def get_images(self) -> Sequence[np.ndarray | None]:
-        return [render_env(self._core, i, self._body_weight) for i in range(self.num_envs)]
-
-
-def same_step_infos(term: np.ndarray, trunc: np.ndarray, stride: np.ndarray, gait: np.ndarray, final_obs: np.ndarray,
-                    reason: np.ndarray, episode_return: np.ndarray, episode_length: np.ndarray,
-                    t0: float) -> list[dict[str, Any]]:
-    """SB3's per-env info dicts of a same-step-autoreset batch step (shared by the native and the
-    remote VecEnv): ``stride`` where a stride completed; ``terminal_observation``,
-    ``TimeLimit.truncated``, Monitor-style ``episode``, ``reason`` and ``gait`` where an episode
-    ended."""
-    infos: list[dict[str, Any]] = [{} for _ in range(len(term))]
-    for i in np.flatnonzero(stride):
-        infos[i]["stride"] = stride_info(gait[i])
-    for i in np.flatnonzero(term | trunc):
-        infos[i]["terminal_observation"] = final_obs[i].copy()
-        infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
-        infos[i]["episode"] = {"r": float(episode_return[i]), "l": int(episode_length[i]), "t": round(time.time() - t0, 6)}
-        infos[i]["reason"] = _REASONS[int(reason[i])]
-        infos[i]["gait"] = dict(zip(_GAIT, gait[i].tolist()))
-    return infos
+        return [render_env(self._core, i) for i in range(self.num_envs)]
 
 
 def make_vec_env(n_envs: int = 1, **kwargs: Any) -> VppWalkerVecEnv:
@@ -181,7 +193,7 @@ class GaitMetricsCallback(BaseCallback):
                 row[name] = float(np.mean(buf))
         n = sum(self._reasons.values())
         row["episodes"] = float(n)
-        for reason in _REASONS[1:]:
+        for reason in ENGINE.reasons[1:]:
             if n:
                 row[f"fall_{reason}"] = self._reasons[reason] / n
         for k, v in row.items():

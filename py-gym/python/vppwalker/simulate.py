@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
-from typing import Any, Mapping, cast
+from dataclasses import dataclass, fields
+from typing import Any, Mapping
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _core
 from . import params as _params
@@ -15,26 +16,68 @@ from .errors import ConfigError, MetricsError
 __all__ = ["simulate", "Trajectory"]
 
 
-@dataclass
+F64 = npt.NDArray[np.float64]
+Flags = npt.NDArray[np.bool_]
+_NOT_SIGNALS = ("summary", "events", "body_weight")
+
+
+@dataclass(frozen=True)
 class Trajectory:
-    """Signals sampled every ``record_interval`` (SI units, x forward, y up).
+    """A simulated walk: signals sampled every ``record_interval`` (T samples; SI units, x
+    forward, y up), the contact events, the engine's summary and the model's body weight.
 
-    ``arrays`` holds ``time`` (T,), ``q``/``qd`` (T, 11), ``com``/``com_vel``/``hip`` (T, 2),
-    ``contact_pos``/``contact_force`` (T, 8: heel L, ball L, heel R, ball R as x, y),
-    ``contact``/``sliding`` (T, 4), ``grf``/``cop`` (T, 4: left x, y, right x, y), ``stance``
-    (T, 2), ``activation``/``stimulation``/``fibre_length``/``mtu_force`` (T, 14). ``summary``
-    is the engine's gait summary (fell, fall_reason, speed_mps, step_length_m, ...).
-    """
+    Contact points (``contact_pos``, ``contact_force``, ``contact``, ``sliding``) are ordered
+    heel L, ball L, heel R, ball R (x, y pairs where there are 8 columns); per-foot signals
+    (``grf``, ``cop``) are left x, y, right x, y; muscles are ``activation``, ``stimulation``,
+    ``fibre_length``, ``mtu_force`` columns SOL, TA, GAS, VAS, HAM, GLU, HFL of the left leg,
+    then the right."""
 
-    arrays: dict[str, np.ndarray]
+    time: F64
+    """(T,) s."""
+    q: F64
+    """(T, 11) generalised coordinates (docs/model.md §1)."""
+    qd: F64
+    """(T, 11) their rates."""
+    com: F64
+    """(T, 2) centre of mass, m."""
+    com_vel: F64
+    """(T, 2) its velocity, m/s."""
+    hip: F64
+    """(T, 2) hip position, m."""
+    contact_pos: F64
+    """(T, 8) contact point positions, m."""
+    contact_force: F64
+    """(T, 8) contact point forces, N."""
+    contact: Flags
+    """(T, 4) in contact."""
+    sliding: Flags
+    """(T, 4) sliding."""
+    grf: F64
+    """(T, 4) ground reaction force per foot, N."""
+    cop: F64
+    """(T, 4) centre of pressure per foot, m."""
+    stance: Flags
+    """(T, 2) left, right leg in stance."""
+    activation: F64
+    """(T, 14)."""
+    stimulation: F64
+    """(T, 14)."""
+    fibre_length: F64
+    """(T, 14) contractile element length, m."""
+    mtu_force: F64
+    """(T, 14) muscle-tendon force, N."""
     summary: dict[str, Any]
-    events: list[tuple[float, int, bool]] = field(default_factory=list)
+    """The engine's gait summary (fell, fall_reason, speed_mps, step_length_m, ...) and its
+    analysis (``analysis``, or ``analysis_error``); :meth:`metrics` reads it."""
+    events: list[tuple[float, int, bool]]
+    """Contact events (time s, leg 0 = left / 1 = right, touchdown or lift-off)."""
+    body_weight: float
+    """m·g of the model (N), from the engine."""
 
-    def __getattr__(self, name: str) -> np.ndarray:
-        try:
-            return self.__dict__["arrays"][name]
-        except KeyError:
-            raise AttributeError(name) from None
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The signals by name (``time`` ... ``mtu_force``), e.g. for ``np.savez(path, **t.arrays)``."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in _NOT_SIGNALS}
 
     def metrics(self, method: str = "vielemeyer") -> dict[str, Any]:
         """Summary plus the engine's gait analysis (the numbers ``vpp evaluate`` prints): R² and
@@ -77,7 +120,10 @@ def simulate(params: "_params.ParamsLike | None" = None, seconds: float = 20.0, 
     tj = json.dumps(terrain) if isinstance(terrain, (str, Mapping)) else None
     if tj is None:
         raise ConfigError(f"terrain = {terrain!r} must be 'flat' or a dict")
-    raw, summary = _core.simulate(pj, float(seconds), tj, float(record_interval))
-    events = cast("list[tuple[float, int, bool]]", raw.pop("events"))
-    arrays = {k: cast(np.ndarray, v) for k, v in raw.items()}
-    return Trajectory(arrays=arrays, summary=json.loads(summary), events=events)
+    signals, events, summary = _core.simulate(pj, float(seconds), tj, float(record_interval))
+    s = signals
+    return Trajectory(s["time"], s["q"], s["qd"], s["com"], s["com_vel"], s["hip"], s["contact_pos"],
+                      s["contact_force"], s["contact"], s["sliding"], s["grf"], s["cop"], s["stance"],
+                      s["activation"], s["stimulation"], s["fibre_length"], s["mtu_force"],
+                      summary=json.loads(summary), events=events, body_weight=_core.body_weight(pj))
+

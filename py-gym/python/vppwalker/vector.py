@@ -10,19 +10,17 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import numpy as np
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _core
-from ._spec import F32, as_actions, spec_json
-from .envs import _body_weight, check_render_mode, render_env, spaces_of
+from ._batch import BatchVectorEnv, columns
+from ._spec import F32, as_actions, check_ring_size, spec_json
+from .envs import check_render_mode, render_env, spaces_of
 from .errors import ConfigError
 
 __all__ = ["VppWalkerVectorEnv"]
 
-_REASONS = _core.end_reason_names()
-_TERMS = _core.reward_term_names()
-_GAIT = _core.gait_stat_names()
 _MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
     AutoresetMode.SAME_STEP: "same_step",
@@ -39,26 +37,28 @@ def _mode(m: Any) -> AutoresetMode:
     raise ConfigError(f"autoreset_mode = {m!r} must be an AutoresetMode or one of 'next_step', 'same_step', 'disabled'")
 
 
-class VppWalkerVectorEnv(VectorEnv):
+class VppWalkerVectorEnv(BatchVectorEnv):
     """N walkers batched in Rust. Keywords as for ``VppWalkerEnv``, plus ``num_envs``,
     ``autoreset_mode`` (``AutoresetMode`` or name; default NEXT_STEP), ``num_threads`` (None =
     all cores, 1 = sequential; small batches always step sequentially), ``info_terms`` (put
     the reward terms into ``info`` every step; default False, see ``reward_terms()``),
-    ``copy`` and ``ring_size``.
+    ``episode_info``, ``copy`` and ``ring_size``.
 
-    **Returned arrays are views.** ``step`` returns obs, rewards, terminated and truncated as
-    numpy arrays that Rust writes in place, from a ring of ``ring_size`` (default 2) sets used
-    in turn: the arrays of a step stay valid until ``ring_size`` more calls of ``step``, then
-    they are overwritten (the same array objects come back). Keeping the previous step's
-    observation, as PPO does, is safe with the default; to keep observations longer, copy
-    them or pass ``copy=True`` (fresh arrays every step, like ``SyncVectorEnv(copy=True)``).
-    ``reset`` always returns a fresh array. Writing into a returned array is allowed and is
-    discarded when its set is reused.
+    **Returned arrays are the caller's** (``copy=True``, the default, as Gymnasium's own vector
+    envs): every ``step`` returns fresh obs, rewards, terminated and truncated arrays, safe to
+    keep. ``copy=False`` opts into views: Rust then writes the outputs in place into a ring of
+    ``ring_size`` (default 2) array sets used in turn, and the arrays of a step stay valid only
+    until ``ring_size`` more calls of ``step`` (then the same array objects come back,
+    overwritten). Keeping the previous step's observation, as PPO does, is safe; appending
+    observations to a list is not (copy them). Writing into a returned view is allowed and is
+    discarded when its set is reused. ``reset`` always returns a fresh array.
 
     ``info`` is a dict of arrays with ``_key`` masks, empty on steps where no episode ends:
-    ``reason``, ``episode`` ({"r", "l"}) and ``gait`` (``vppwalker._core.gait_stat_names()``,
-    including the margin of stability) where an episode ended, in SAME_STEP mode as
-    ``final_info`` next to ``final_obs``; with ``info_terms=True`` also ``reward_terms``.
+    ``reason`` and ``gait`` (``vppwalker._core.GAIT_STATS``, including the margin of stability)
+    where an episode ended, in SAME_STEP mode as ``final_info`` next to ``final_obs``; with
+    ``info_terms=True`` also ``reward_terms``. Episode returns and lengths are left to
+    ``gymnasium.wrappers.vector.RecordEpisodeStatistics`` (which refuses an env that writes its
+    ``episode`` key); ``episode_info=True`` adds the engine's own as ``episode`` ({"r", "l"}).
 
     >>> import gymnasium as gym, vppwalker
     >>> envs = gym.make_vec("VppWalker-v0", num_envs=2, vectorization_mode="vector_entry_point")
@@ -75,7 +75,8 @@ class VppWalkerVectorEnv(VectorEnv):
         num_threads: int | None = None,
         render_mode: str | None = None,
         info_terms: bool = False,
-        copy: bool = False,
+        episode_info: bool = False,
+        copy: bool = True,
         ring_size: int = 2,
         **kwargs: Any,
     ) -> None:
@@ -83,10 +84,9 @@ class VppWalkerVectorEnv(VectorEnv):
         mode = _mode(autoreset_mode)
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool):
             raise ConfigError(f"num_envs = {num_envs!r} must be an int")
-        if not isinstance(ring_size, (int, np.integer)) or isinstance(ring_size, bool) or ring_size < 1:
-            raise ConfigError(f"ring_size = {ring_size!r} must be an int >= 1 (copy=True for fresh arrays)")
+        ring = check_ring_size(ring_size, 1)
         self._core = _core.BatchEnv(spec_json(kwargs, max_episode_steps), int(num_envs), _MODES[mode], num_threads,
-                                    0 if copy else int(ring_size))
+                                    0 if copy else ring)
         self.num_envs = int(num_envs)
         self.single_observation_space, self.single_action_space = spaces_of(self._core)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -97,77 +97,34 @@ class VppWalkerVectorEnv(VectorEnv):
         self.obs_names: list[str] = list(self._core.obs_names())
         self.obs_version: int = self._core.obs_version
         self._mode = mode
-        self._info_terms = info_terms
+        self._info_terms = bool(info_terms)
+        self._episode_info = bool(episode_info)
         self._act_shape = (self.num_envs, self._core.act_dim)
-        self._body_weight = _body_weight(self._core)
-        self._seeded = False
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        if isinstance(seed, Sequence):
-            if len(seed) != self.num_envs:
-                raise ConfigError(f"{len(seed)} seeds given for {self.num_envs} envs")
-            super().reset(seed=None)
-            obs = self._core.reset(seeds=[None if s is None else int(s) for s in seed])
-            self._seeded = True
-            return obs, {}
-        super().reset(seed=seed)
-        if seed is None and not self._seeded:
-            seed = int(self.np_random.integers(0, 2**62))
-        if seed is not None:
-            self._seeded = True
-        return self._core.reset(seed=None if seed is None else int(seed)), {}
+        s = self._seed_arg(seed)
+        if isinstance(s, list):
+            return self._core.reset(seeds=s), {}
+        return self._core.reset(seed=s), {}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Step every env; the arrays returned are views valid for ``ring_size`` more steps
-        (class doc). The hot path builds nothing when no episode ends and ``info_terms`` is
-        off: shape, contiguity and finiteness of a float32 array are checked in Rust."""
+        """Step every env (with ``copy=False`` the arrays returned are views valid for
+        ``ring_size`` more steps, class doc). The hot path builds nothing when no episode ends
+        and ``info_terms`` is off: shape, contiguity and finiteness of a float32 array are
+        checked in Rust."""
         if type(actions) is not np.ndarray or actions.dtype is not F32:
             actions = as_actions(actions, self._act_shape)
         obs, rew, term, trunc, ended, _ = self._core.step(actions)
         if not ended and not self._info_terms:
             return obs, rew, term, trunc, {}
-        return obs, rew, term, trunc, self._step_info(term, trunc, ended)
+        return obs, rew, term, trunc, self._info(self._core, term, trunc, bool(ended))
 
     def reward_terms(self) -> dict[str, np.ndarray]:
-        """The unweighted reward terms of the last step, one (num_envs,) view per term (same
-        lifetime as that step's observations)."""
-        terms = self._core.terms()
-        return {k: terms[:, j] for j, k in enumerate(_TERMS)}
-
-    def _step_info(self, term: np.ndarray, trunc: np.ndarray, ended: int) -> dict[str, Any]:
-        core = self._core
-        info: dict[str, Any] = {}
-        if self._info_terms:
-            info["reward_terms"] = self.reward_terms()
-            info["_reward_terms"] = np.ones(self.num_envs, dtype=bool)
-        if ended:
-            done = term | trunc
-            ended_info = self._ended_info(done)
-            if self._mode == AutoresetMode.SAME_STEP:
-                final = core.final_obs()
-                fo = np.empty(self.num_envs, dtype=object)
-                for i in range(self.num_envs):
-                    fo[i] = final[i] if done[i] else None
-                info["final_obs"], info["_final_obs"] = fo, done.copy()
-                info["final_info"], info["_final_info"] = ended_info, done.copy()
-            else:
-                info.update(ended_info)
-        return info
-
-    def _ended_info(self, done: np.ndarray) -> dict[str, Any]:
-        core = self._core
-        reasons = np.array([_REASONS[c] for c in core.reason()], dtype=object)
-        gait = core.gait()
-        return {
-            "reason": reasons,
-            "_reason": done.copy(),
-            "episode": {"r": core.episode_return(), "l": core.episode_length().astype(np.int64)},
-            "_episode": done.copy(),
-            "gait": {k: gait[:, j] for j, k in enumerate(_GAIT)},
-            "_gait": done.copy(),
-        }
+        """The unweighted reward terms of the last step, one (num_envs,) array per term (with
+        ``copy=False`` views with the lifetime of that step's observations)."""
+        return columns(self._core.terms(), self._names.terms)
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode != "rgb_array":
             return None
-        return tuple(render_env(self._core, i, self._body_weight) for i in range(self.num_envs))
+        return tuple(render_env(self._core, i) for i in range(self.num_envs))
