@@ -2,7 +2,9 @@
 
 Every server listens on its own free ``tcp/127.0.0.1`` port with multicast and gossip
 scouting off (the bridge's defaults); clients connect to explicit endpoints and listen nowhere.
-Each test is bounded (few steps, short timeouts). The binary is ``target/release/vpp-bridge``
+Each test is bounded (few steps, short timeouts); waits for an event (a server ready, a death
+noticed, chunks arrived) poll for the event and fail naming it if it does not come within a
+generous bound, so a slow machine is never mistaken for a bug. The binary is ``target/release/vpp-bridge``
 (or ``$VPP_BRIDGE_BIN``); without it the tests skip, unless ``VPP_REQUIRE_BRIDGE=1`` (set by
 scripts/test-all.sh) makes that a failure.
 """
@@ -50,6 +52,22 @@ def _need_binary() -> None:
         pytest.skip(msg)
 
 
+def wait_for(cond, what: str, bound: float = 60.0, poll: float = 0.05) -> None:
+    """Poll ``cond`` until it is true; fail naming ``what`` if that takes longer than ``bound``
+    seconds (a guard against hanging, not a timing requirement)."""
+    deadline = time.monotonic() + bound
+    while not cond():
+        if time.monotonic() > deadline:
+            pytest.fail(f"{what}: not within {bound:g} s")
+        time.sleep(poll)
+
+
+def joined(t: threading.Thread, what: str, bound: float = 120.0) -> None:
+    """Wait for thread ``t``; fail naming ``what`` if it is still running after ``bound`` s."""
+    t.join(timeout=bound)
+    assert not t.is_alive(), f"{what}: still running after {bound:g} s"
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -67,14 +85,12 @@ class Server:
              "--listen", self.endpoint, "--spec", str(spec_file), *extra],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
-    def wait_ready(self, session: zenoh.Session, timeout: float = 15.0) -> None:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+    def wait_ready(self, session: zenoh.Session) -> None:
+        def ready() -> bool:
             assert self.proc.poll() is None, f"server {self.name} exited: {self.proc.stderr.read()}"
-            if self.name in discover(session, self.ns, timeout=0.3):
-                return
-            time.sleep(0.05)
-        raise TimeoutError(f"server {self.name} not ready")
+            return self.name in discover(session, self.ns, timeout=0.3)
+
+        wait_for(ready, f"server {self.name} ready (its liveliness token discovered)")
 
     def kill(self) -> None:
         if self.proc.poll() is None:
@@ -149,20 +165,29 @@ def test_two_servers_aggregate_into_one_vector_env(servers):
 @pytest.mark.parametrize("step_stream", [False, True], ids=["step-queryable", "step-stream"])
 def test_killed_server_gives_a_clear_error_and_survivors_keep_serving(servers, step_stream):
     (a, b), sess = servers(2, envs=2)
-    remote = RemoteVectorEnv([a.name, b.name], namespace=a.ns, session=sess, timeout=30.0,
+    # A client timeout no test sits through: the step below must end because the death is
+    # noticed (the connection drops, the step stream loses its subscriber), not timed out.
+    remote = RemoteVectorEnv([a.name, b.name], namespace=a.ns, session=sess, timeout=3600.0,
                              step_stream=step_stream)
     remote.reset(seed=1)
     act = np.zeros((4, remote.act_dim), np.float32)
     remote.step(act)
     b.kill()
-    t0 = time.monotonic()
-    with pytest.raises(ServerGone, match=f"vpp/{a.ns}/{b.name}/step"):
-        remote.step(act)
-    assert time.monotonic() - t0 < 5.0
+    raised: list[BaseException] = []
+
+    def step() -> None:
+        try:
+            remote.step(act)
+        except BaseException as e:  # noqa: BLE001 - checked below
+            raised.append(e)
+
+    t = threading.Thread(target=step, daemon=True)
+    t.start()
+    joined(t, "the step to a killed server (its death unnoticed?)", bound=60.0)
+    assert len(raised) == 1 and isinstance(raised[0], ServerGone), raised
+    assert f"vpp/{a.ns}/{b.name}/step" in str(raised[0])
     # Recovery: rediscover; the dead server's liveliness token is gone.
-    deadline = time.monotonic() + 5
-    while discover(sess, a.ns, timeout=0.5) != [a.name] and time.monotonic() < deadline:
-        time.sleep(0.1)
+    wait_for(lambda: discover(sess, a.ns, timeout=0.5) == [a.name], "the killed server's liveliness token dropped")
     again = RemoteVectorEnv(namespace=a.ns, session=sess, timeout=2.0)
     assert again.num_envs == 2
     again.reset(seed=1)
@@ -250,8 +275,8 @@ def test_concurrent_clients_get_their_own_batches_and_a_killed_client_harms_none
             t.start()
         time.sleep(0.2)
         victim.kill()
-        for t in threads:
-            t.join(timeout=60)
+        for k, t in enumerate(threads):
+            joined(t, f"client {k}")
         assert not errors, errors
         local = VppWalkerVectorEnv(num_envs=2, num_threads=1, copy=True, **SPEC)  # keeps every obs
         ref = [local.reset(seed=21)[0]] + [local.step(np.zeros((2, 14), np.float32))[0] for _ in range(15)]
@@ -281,20 +306,22 @@ def test_rollout_subscriber_under_load_loses_no_chunk(servers):
     env = RemoteVectorEnv([srv.name], namespace=srv.ns, session=sess)
     env.reset(seed=3)
     a = np.zeros((16, env.act_dim), np.float32)
-    deadline = time.monotonic() + 10
-    while not any(type(x).__name__ == "Chunk" for x in got) and time.monotonic() < deadline:
+    def stepped_until_a_chunk_arrived() -> bool:
         env.step(a)
+        return any(type(x).__name__ == "Chunk" for x in got)
+
+    wait_for(stepped_until_a_chunk_arrived, "a first chunk reached the subscriber", poll=0)
     steps = 300
     for _ in range(steps):
         env.step(a)
-    deadline = time.monotonic() + 15
-    while time.monotonic() < deadline:
+
+    def all_arrived() -> bool:
         chunks = [x for x in got if type(x).__name__ == "Chunk"]
-        if chunks and chunks[-1].step0 >= chunks[0].step0 + steps:
-            break
-        time.sleep(0.05)
+        return bool(chunks) and chunks[-1].step0 >= chunks[0].step0 + steps
+
+    wait_for(all_arrived, f"the chunks of {steps} steps reached the subscriber")
     stop.set()
-    t.join(timeout=10)
+    joined(t, "the subscriber")
     chunks = [x for x in got if type(x).__name__ == "Chunk"]
     assert len(chunks) >= steps
     seqs = [x.seq for x in got]
@@ -365,6 +392,10 @@ def test_info_reports_protocol_and_spaces(servers):
     s = RemoteServer(sess, srv.name, srv.ns)
     assert s.info["protocol"] == wire.VERSION and s.info["num_envs"] == 2
     assert len(s.info["obs_names"]) == s.info["obs_dim"]
+    # The bounds come from the server (obs_low/obs_high); the local env of that spec agrees.
+    local = VppWalkerVectorEnv(num_envs=1, **SPEC).single_observation_space
+    np.testing.assert_array_equal(np.array(s.info["obs_low"], np.float32), local.low)
+    np.testing.assert_array_equal(np.array(s.info["obs_high"], np.float32), local.high)
     with pytest.raises(RemoteError):
         RemoteVectorEnv(["nobody"], namespace=srv.ns, session=sess, timeout=1.0)
 

@@ -425,6 +425,7 @@ fn expect(msg: &Message, kind: Kind) -> Result<(), Failure> {
 fn info_json(opts: &ServerOptions, keys: &ServerKeys) -> String {
     let spec = &opts.spec;
     let (low, high) = spec.action_bounds();
+    let (obs_low, obs_high) = spec.obs_bounds();
     serde_json::json!({
         "protocol": VERSION,
         "server": opts.name,
@@ -438,6 +439,8 @@ fn info_json(opts: &ServerOptions, keys: &ServerKeys) -> String {
         "action_high": high,
         "obs_version": env_core::env::OBS_VERSION,
         "obs_names": env_core::env::obs_names(spec.spec.delayed_observation),
+        "obs_low": obs_low,
+        "obs_high": obs_high,
         "dt": spec.spec.dt_ctrl,
         "reward_terms": RewardTerm::NAMES,
         "gait_stats": env_core::env::GAIT_STAT_NAMES,
