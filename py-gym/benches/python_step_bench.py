@@ -20,6 +20,11 @@ import numpy as np
 import vppwalker
 from vppwalker import VppWalkerEnv, _core
 
+try:
+    from vppwalker import sb3
+except ImportError:  # SB3 is optional: its rows are left out
+    sb3 = None  # type: ignore[assignment]
+
 
 def bench_sizes(sizes: list[int], seconds: float) -> None:
     """Native and SyncVectorEnv steps alternate in one loop, so load drift from other processes
@@ -59,8 +64,9 @@ def bench_sizes(sizes: list[int], seconds: float) -> None:
 
 
 def bench_overhead(sizes: list[int], reps: int) -> None:
-    """Per batched step with almost no physics (dt_ctrl = one integration step). The
-    calls are interleaved and the median taken, so load from other processes cancels out."""
+    """Per batched step with almost no physics (dt_ctrl = one integration step): fresh arrays
+    (the default) against views (``copy=False``), side by side. The calls are interleaved and
+    the median taken, so load from other processes cancels out."""
     step = json.loads(_core.default_spec_json())["sim"]["step"]
     kw = dict(dt_ctrl=step, max_episode_seconds=1e6)
     print(f"\nper-step cost, dt_ctrl = 1 integration step ({step * 1e6:.0f} us), median of {reps} interleaved calls:")
@@ -68,19 +74,26 @@ def bench_overhead(sizes: list[int], reps: int) -> None:
         core = _core.BatchEnv(vppwalker._spec.spec_json(kw), n, "next_step", threads)
         core.reset(seed=0)
         a = np.zeros((n, 14), np.float32)
-        vec = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, info_terms=False, **kw)
+        vec = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, **kw)
         vec.reset(seed=0)
+        vec_views = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, copy=False, **kw)
+        vec_views.reset(seed=0)
         vec_terms = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, info_terms=True, **kw)
         vec_terms.reset(seed=0)
-        vec_copy = vppwalker.VppWalkerVectorEnv(num_envs=n, num_threads=threads, copy=True, **kw)
-        vec_copy.reset(seed=0)
         # (callable, the core whose last_step_seconds it sets)
         calls = {
-            "_core.BatchEnv.step": (lambda: core.step(a), core),
-            "VppWalkerVectorEnv.step, info_terms=False": (lambda: vec.step(a), vec._core),
+            "_core.BatchEnv.step (views)": (lambda: core.step(a), core),
+            "VppWalkerVectorEnv.step, copy=True (default)": (lambda: vec.step(a), vec._core),
+            "VppWalkerVectorEnv.step, copy=False (views)": (lambda: vec_views.step(a), vec_views._core),
             "VppWalkerVectorEnv.step, info_terms=True": (lambda: vec_terms.step(a), vec_terms._core),
-            "VppWalkerVectorEnv.step, copy=True": (lambda: vec_copy.step(a), vec_copy._core),
         }
+        if sb3 is not None:
+            for copy in (True, False):
+                venv = sb3.VppWalkerVecEnv(n, num_threads=threads, copy=copy, **kw)
+                venv.seed(0)
+                venv.reset()
+                mode = "copy=True (default)" if copy else "copy=False (views)"
+                calls[f"sb3 VppWalkerVecEnv.step, {mode}"] = ((lambda v=venv: v.step(a)), venv._core)
         total: dict[str, list[float]] = {k: [] for k in calls}
         outside: dict[str, list[float]] = {k: [] for k in calls}
         clock = time.perf_counter
@@ -92,9 +105,9 @@ def bench_overhead(sizes: list[int], reps: int) -> None:
                 total[k].append(t)
                 outside[k].append(t - c.last_step_seconds)
         label = f"{n} envs, " + ("num_threads=1" if threads == 1 else f"num_threads=None ({os.cpu_count()} cores)")
-        print(f"  {label}:{'call':>22} {'outside the Rust step':>22}")
+        print(f"  {label}:{'call':>28} {'outside the Rust step':>22}")
         for k in calls:
-            print(f"    {k:42s} {np.median(total[k]) * 1e6:8.2f} us {np.median(outside[k]) * 1e6:12.2f} us")
+            print(f"    {k:48s} {np.median(total[k]) * 1e6:8.2f} us {np.median(outside[k]) * 1e6:12.2f} us")
 
 
 def bench_render(reps: int = 50) -> None:
