@@ -662,3 +662,76 @@ pub fn muscle_name(k: usize) -> String {
     let side = if k < 7 { "L" } else { "R" };
     format!("{side}_{}", Muscle::ALL[k % 7].name())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CLI JSON (`fall_reason`), the bridge's `fall` text and the stderr/table lines are
+    /// contracts: every variant's JSON and text are pinned, and the JSON reads back.
+    #[test]
+    fn fall_reasons_serialise_and_print_as_the_contract_says() {
+        let cases = [
+            (
+                FallReason::JointRange {
+                    leg: Leg::Right,
+                    joint: Joint::Knee,
+                    angle_deg: 39.5,
+                },
+                r#"{"kind":"joint_range","leg":"right","joint":"knee","angle_deg":39.5}"#,
+                "Right Knee out of range at 39.5 deg",
+            ),
+            (
+                FallReason::PelvisLow { height: 0.59 },
+                r#"{"kind":"pelvis_low","height":0.59}"#,
+                "hip 0.590 m above ground",
+            ),
+            (
+                FallReason::NonFootContact {
+                    point: "knee_left".into(),
+                },
+                r#"{"kind":"non_foot_contact","point":"knee_left"}"#,
+                "knee_left touched the ground",
+            ),
+            (
+                FallReason::NonFootContact {
+                    point: "knee_right".into(),
+                },
+                r#"{"kind":"non_foot_contact","point":"knee_right"}"#,
+                "knee_right touched the ground",
+            ),
+            (
+                FallReason::NonFootContact {
+                    point: "hip".into(),
+                },
+                r#"{"kind":"non_foot_contact","point":"hip"}"#,
+                "hip touched the ground",
+            ),
+            (
+                FallReason::not_positive_definite(),
+                r#"{"kind":"diverged","what":"mass matrix not positive definite"}"#,
+                "diverged: mass matrix not positive definite",
+            ),
+            (
+                FallReason::Diverged {
+                    what: format!("state component {} became {}", 7, f64::NAN),
+                },
+                r#"{"kind":"diverged","what":"state component 7 became NaN"}"#,
+                "diverged: state component 7 became NaN",
+            ),
+            (
+                FallReason::Diverged {
+                    what: format!("state component {} became {}", 12, f64::NEG_INFINITY),
+                },
+                r#"{"kind":"diverged","what":"state component 12 became -inf"}"#,
+                "diverged: state component 12 became -inf",
+            ),
+        ];
+        for (reason, json, text) in cases {
+            assert_eq!(serde_json::to_string(&reason).unwrap(), json);
+            assert_eq!(reason.to_string(), text);
+            let back: FallReason = serde_json::from_str(json).unwrap();
+            assert_eq!(serde_json::to_string(&back).unwrap(), json);
+        }
+    }
+}
