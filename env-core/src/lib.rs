@@ -5,9 +5,14 @@
 //! (`py-gym`) and the network bridge (`zenoh-bridge`) are layers above this crate; it knows
 //! nothing of either.
 //!
-//! The layers: [`params`] (immutable) <- `body`, `contact`,
-//! `muscle`, `reflex` <- `sim` <- `metrics`, `env` (the RL environment), `optimize`.
+//! The layers, each importing only from those below it (`tests/test_layers.py` checks that no
+//! module imports one that imports it back; ARCHITECTURE.md draws the picture):
+//! [`params`], [`error`] <- [`body`], [`contact`], [`muscle`], [`reflex`], and the pure
+//! [`metrics`] (slices → numbers) <- [`sim`] (the walker and its summary) <- [`analysis`]
+//! (recorded walks → metrics; walks run for a protocol) <- [`env`] (the RL environment),
+//! [`optimize`].
 
+pub mod analysis;
 pub mod body;
 pub mod contact;
 pub mod env;

@@ -685,6 +685,27 @@ reflex_params! {
     27 theta_ref "Theta0" default 6.0_f64.to_radians(), paper 0.105, bounds [-0.3, 0.5]; "Trunk lean reference θ_ref (rad, forward positive)."
 }
 
+/// The 12 hip-muscle control parameters of docs/model.md §9.4: the set the CMA-ES optimises by
+/// default and the RL env's reflex action mode controls by default (so a constant reflex action
+/// is one CMA-ES candidate). Here, beside [`ReflexParams::NAMES`], because both use it
+/// (stance: k_p, k_d, θ_ref, S0_BAL, ΔS; swing: G_HFL, l_off,HFL, k_lean, G_HAMHFL, l_off,HAM,
+/// G_HAM, G_GLU). **UNVERIFIED**: docs/model.md §9.4's most plausible reading of the paper's "12 model
+/// control parameters", which the paper does not list.
+pub const HIP_PARAMETERS: [&str; 12] = [
+    "k_p",
+    "k_d",
+    "theta_ref",
+    "s0_bal",
+    "delta_s",
+    "g_hfl",
+    "l_off_hfl",
+    "k_lean",
+    "g_ham_hfl",
+    "l_off_ham",
+    "g_ham",
+    "g_glu",
+];
+
 impl ReflexParams {
     /// Position of a named value in the flat vector.
     pub fn index_of(name: &str) -> Result<usize, ModelError> {

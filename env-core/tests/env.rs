@@ -1,11 +1,11 @@
 //! The RL environment: spec validation, action modes, observation layout, reward terms,
 //! termination/truncation, seeding, batching and autoreset.
 
+use env_core::analysis::{analyze, AnalysisOptions};
 use env_core::env::{
     obs_names, ActionMode, AutoresetMode, BatchEnv, EndReason, Env, EnvSpec, ResetNoise,
     RewardTerm, SpecError, ValidSpec, OBS_BASE,
 };
-use env_core::metrics::{analyze, AnalysisOptions};
 use env_core::{SimOptions, Walker};
 
 fn spec(f: impl FnOnce(&mut EnvSpec)) -> ValidSpec {

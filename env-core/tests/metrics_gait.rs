@@ -3,10 +3,11 @@
 
 use std::sync::OnceLock;
 
-use env_core::metrics::{
-    analyze, gait::DEFAULT_SKIP_SECONDS, gait_events, simulate_with_metrics, stepdown,
-    AnalysisOptions, Episode, Foot, GaitMetrics, MetricsObserver, StepDownOptions, StrideMetrics,
+use env_core::analysis::{
+    analyze, gait_events, simulate_with_metrics, stepdown, AnalysisOptions, Episode, GaitMetrics,
+    MetricsObserver, StepDownOptions, StrideMetrics, DEFAULT_SKIP_SECONDS,
 };
+use env_core::metrics::Foot;
 use env_core::{Model, SimOptions, Trajectory, Walker};
 
 /// The default model walked for 20 s, recorded at 1 ms, shared by the tests of this file.

@@ -4,9 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use env_core::optimize::archive::{Archive, Checkpoint, ARCHIVE_FILE, CHECKPOINT_FILE, LOG_FILE};
+use env_core::optimize::archive::{Archive, ARCHIVE_FILE, CHECKPOINT_FILE, LOG_FILE};
+use env_core::optimize::config::{Checkpoint, RunConfig};
 use env_core::optimize::objective::{Stage, Task};
-use env_core::optimize::run::{run, CandidateResult, GenerationReport, Optimizer, RunConfig};
+use env_core::optimize::run::{run, CandidateResult, GenerationReport, Optimizer};
 use env_core::optimize::OptimizeError;
 use env_core::Model;
 

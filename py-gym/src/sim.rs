@@ -1,9 +1,7 @@
 //! `simulate`, metrics and parameter sets for Python: thin conversions around `env_core`.
 
-use env_core::metrics::gait::DEFAULT_SKIP_SECONDS;
-use env_core::metrics::{
-    analyze, collision_angles, ip_r2, AnalysisOptions, CollisionWeighting, IpMethod,
-};
+use env_core::analysis::{analyze, AnalysisOptions, DEFAULT_SKIP_SECONDS};
+use env_core::metrics::{collision_angles, ip_r2, CollisionWeighting, IpMethod};
 use env_core::params::ReflexParams;
 use env_core::sim::Terrain;
 use env_core::{Model, SimOptions, Walker};

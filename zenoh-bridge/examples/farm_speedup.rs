@@ -18,10 +18,9 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use clap::Parser;
+use env_core::optimize::config::RunConfig;
 use env_core::optimize::objective::Task;
-use env_core::optimize::run::{
-    run_with, CandidateEvaluator, GenerationReport, LocalEvaluator, RunConfig,
-};
+use env_core::optimize::run::{run_with, CandidateEvaluator, GenerationReport, LocalEvaluator};
 use vpp_bridge::client::{discover, open_client};
 use vpp_bridge::farm::{RemoteEvaluator, Servers};
 

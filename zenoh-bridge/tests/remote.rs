@@ -9,10 +9,9 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use env_core::env::{AutoresetMode, BatchEnv, EnvSpec};
+use env_core::optimize::config::RunConfig;
 use env_core::optimize::objective::Task;
-use env_core::optimize::run::{
-    run, run_with, CandidateBatch, CandidateEvaluator, LocalEvaluator, RunConfig,
-};
+use env_core::optimize::run::{run, run_with, CandidateBatch, CandidateEvaluator, LocalEvaluator};
 use env_core::optimize::space::ParamSpace;
 use env_core::optimize::OptimizeError;
 use env_core::Model;

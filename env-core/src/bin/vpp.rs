@@ -8,10 +8,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use env_core::body::Leg;
-use env_core::metrics::{
+use env_core::analysis::{
     simulate_with_metrics, stepdown, AnalysisOptions, GaitMetrics, StepDownOptions, StepDownReport,
+    StrideMetrics, DEFAULT_SKIP_SECONDS,
 };
+use env_core::body::Leg;
 use env_core::optimize::cli::{print_run, progress_line, with_threads, OptimizeArgs, RunArgs};
 use env_core::optimize::reproduce::{reproduce, Budget, ReproduceOptions, Summary};
 use env_core::optimize::run::{run, RunSummary};
@@ -130,7 +131,7 @@ struct EvaluateArgs {
     #[arg(long, default_value_t = 20.0)]
     seconds: f64,
     /// Start of the analysis window (s); the first seconds are aperiodic (docs/model.md §8.5).
-    #[arg(long, default_value_t = env_core::metrics::gait::DEFAULT_SKIP_SECONDS)]
+    #[arg(long, default_value_t = DEFAULT_SKIP_SECONDS)]
     skip: f64,
     /// Print the summary and metrics as one JSON object.
     #[arg(long)]
@@ -216,7 +217,7 @@ fn evaluate(args: &EvaluateArgs) -> Result<Evaluation, ModelError> {
         skip_seconds: args.skip,
         ..Default::default()
     };
-    let mut ignore = |_: &env_core::metrics::StrideMetrics| {};
+    let mut ignore = |_: &StrideMetrics| {};
     let e = simulate_with_metrics(
         load_model(&args.params)?,
         args.integrator.options(),

@@ -31,6 +31,4 @@ pub use batch::{
 };
 pub use observation::{obs_dim, obs_names, FALL_MARGIN, OBS_BASE, OBS_DELAYED, OBS_VERSION};
 pub use single::{EndReason, Env, GaitStats, RewardTerm, StepOutcome};
-pub use spec::{
-    ActionMode, EnvSpec, ResetNoise, RewardWeights, SpecError, ValidSpec, HIP_REFLEX_PARAMS,
-};
+pub use spec::{ActionMode, EnvSpec, ResetNoise, RewardWeights, SpecError, ValidSpec};

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::error::ModelError;
-use crate::params::{Model, ReflexParams};
+use crate::params::{Model, ReflexParams, HIP_PARAMETERS};
 use crate::sim::SimOptions;
 
 /// Errors in an environment configuration or in the values handed to `step`.
@@ -67,11 +67,6 @@ pub enum ActionMode {
     /// 14 values in [0, 1]: direct stimulations, reflexes off.
     Stimulation,
 }
-
-/// The default reflex-mode subset: the 12 hip-related values of docs/model.md §9.4, the same set
-/// the CMA-ES optimises (so a constant reflex action is one CMA-ES candidate). UNVERIFIED as the
-/// paper's set, see the spec.
-pub use crate::optimize::space::HIP_PARAMETERS as HIP_REFLEX_PARAMS;
 
 /// Weights of the named reward terms. reward = Σ weight · term; see
 /// [`crate::env::RewardTerm`] for each term's definition.
@@ -134,7 +129,7 @@ pub struct EnvSpec {
     /// Residual mode: stimulation += residual_scale · action. Default 0.5.
     pub residual_scale: f64,
     /// Reflex mode: names of the controlled values ([`ReflexParams::NAMES`]). Default
-    /// [`HIP_REFLEX_PARAMS`].
+    /// [`HIP_PARAMETERS`].
     pub reflex_params: Vec<String>,
     /// Reflex mode: action ±1 maps to default·(1 ± reflex_span), within
     /// [`ReflexParams::BOUNDS`]; 0 maps to the default exactly. Default 0.5.
@@ -169,7 +164,7 @@ impl Default for EnvSpec {
         Self {
             action_mode: ActionMode::Residual,
             residual_scale: 0.5,
-            reflex_params: HIP_REFLEX_PARAMS.iter().map(|s| s.to_string()).collect(),
+            reflex_params: HIP_PARAMETERS.iter().map(|s| s.to_string()).collect(),
             reflex_span: 0.5,
             reflex_bounds: None,
             clip_actions: false,

@@ -42,16 +42,6 @@ impl Foot {
     }
 }
 
-impl From<crate::body::Leg> for Foot {
-    /// The metrics' name of the simulator's leg.
-    fn from(leg: crate::body::Leg) -> Self {
-        match leg {
-            crate::body::Leg::Left => Foot::Left,
-            crate::body::Leg::Right => Foot::Right,
-        }
-    }
-}
-
 /// How contacts are detected (docs/metrics.md §2.1 step 2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EventOptions {

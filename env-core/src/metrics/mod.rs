@@ -2,8 +2,10 @@
 //!
 //! Inputs are plain slices sampled at common time stamps (SI units, docs/metrics.md §1: 2-D
 //! sagittal plane, x forward, z up, so the vertical axis called `y` in docs/model.md is `z` here);
-//! outputs are plain, serialisable structs. Nothing here knows about the simulator: the same
-//! functions serve simulated walks and force-plate data.
+//! outputs are plain, serialisable structs. Nothing here knows about the simulator (no module
+//! of this crate is imported here): the same functions serve simulated walks and force-plate
+//! data. The walker's summary (`sim`) uses them; the analysis of a recorded walk and the
+//! protocols that run walkers are one layer up, in [`crate::analysis`].
 //!
 //! | module | inputs → outputs | docs/metrics.md |
 //! |---|---|---|
@@ -12,9 +14,6 @@
 //! | [`collision`] | total GRF, CoM velocity → collision, force and velocity angles, collision fraction | §3 |
 //! | [`stability`] | CoM position and velocity, foot points, heel strikes → margin of stability, steadiness | §4 |
 //! | [`spatiotemporal`] | events, positions, GRF, velocity → speed, step length, stride time, cadence, mechanical CoT | §3.2, §8 |
-//! | [`gait`] | a recorded [`Trajectory`](crate::sim::Trajectory) + model → all of the above per stride and over the steady window | §1–§4, §8 |
-//! | [`observer`] | model + options + callbacks → a walk reporting each stride's metrics as it completes | — |
-//! | [`stepdown`] | model + options → one walk per drop height, the largest height recovered | §6 |
 //!
 //! Every choice that docs/metrics.md §9 lists as **UNVERIFIED** is a named option with the
 //! documented default, and its documentation says so. Bad input never panics: it gives a [`MetricsError`]
@@ -24,20 +23,14 @@ mod checks;
 pub mod collision;
 mod error;
 pub mod events;
-pub mod gait;
 pub mod ip;
 mod lad;
-pub mod observer;
 pub mod spatiotemporal;
 pub mod stability;
-pub mod stepdown;
 
 pub use collision::*;
 pub use error::MetricsError;
 pub use events::*;
-pub use gait::{analyze, body_weight, gait_events, AnalysisOptions, GaitMetrics, StrideMetrics};
 pub use ip::*;
-pub use observer::{simulate_with_metrics, Episode, MetricsObserver};
 pub use spatiotemporal::*;
 pub use stability::*;
-pub use stepdown::{stepdown, StepDownOptions, StepDownReport, StepDownTrial};

@@ -1,14 +1,7 @@
 //! The files of an optimisation run: the gait archive (JSON lines), the per-generation log
-//! (CSV) and the checkpoint (JSON). The paper "saved
-//! intermediate results to collect viable gaits".
-//!
-//! **Checkpoints are re-derived, not dumped.** A [`Checkpoint`] holds the run's settings and
-//! the f-values told in each generation (as IEEE bit patterns, so they survive JSON exactly).
-//! Resuming rebuilds the CMA-ES from scratch with the same seed and tells it the recorded
-//! f-values generation by generation: `ask` draws the same deviates from the same ChaCha8
-//! stream, so the state after the replay is bit-identical to the interrupted one (checked
-//! against the mean and σ stored with the checkpoint) and no simulation is repeated. This needs
-//! no serialisation of the CMA-ES internals or of the RNG.
+//! (CSV), the file names of a run directory and the atomic writes. The paper "saved
+//! intermediate results to collect viable gaits". The checkpoint, which stores the run's
+//! settings, lives with them in [`super::config`].
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -17,11 +10,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::objective::{EpisodeMetrics, Stage};
-use super::run::RunConfig;
 use super::OptimizeError;
 
-/// Format version of the checkpoint file.
-pub const CHECKPOINT_VERSION: u32 = 1;
 /// File names inside a run directory.
 pub const ARCHIVE_FILE: &str = "archive.jsonl";
 /// The per-generation log.
@@ -142,55 +132,4 @@ pub(crate) fn write_atomic(path: &Path, text: &str) -> Result<(), OptimizeError>
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, text).map_err(|e| OptimizeError::io(&tmp, e))?;
     std::fs::rename(&tmp, path).map_err(|e| OptimizeError::io(path, e))
-}
-
-/// Enough to rebuild a run exactly: its settings and every f-value told (see the module doc).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Checkpoint {
-    /// [`CHECKPOINT_VERSION`].
-    pub version: u32,
-    /// The run's settings.
-    pub config: RunConfig,
-    /// Per generation, the f-values told, as `f64::to_bits`.
-    pub fitness_bits: Vec<Vec<u64>>,
-    /// The CMA-ES mean after the last generation, as bits (the replay check).
-    pub mean_bits: Vec<u64>,
-    /// σ after the last generation, as bits.
-    pub sigma_bits: u64,
-    /// Wall-clock seconds spent so far (all sessions).
-    pub wall_seconds: f64,
-}
-
-impl Checkpoint {
-    /// Generations recorded.
-    pub fn generations(&self) -> usize {
-        self.fitness_bits.len()
-    }
-
-    /// Writes the checkpoint atomically to `path`.
-    pub fn save(&self, path: &Path) -> Result<(), OptimizeError> {
-        write_atomic(
-            path,
-            &serde_json::to_string(self).expect("checkpoints serialise"),
-        )
-    }
-
-    /// Reads a checkpoint, checking its version.
-    pub fn load(path: &Path) -> Result<Self, OptimizeError> {
-        let text = std::fs::read_to_string(path).map_err(|e| OptimizeError::io(path, e))?;
-        let c: Self = serde_json::from_str(&text).map_err(|e| OptimizeError::Parse {
-            path: path.display().to_string(),
-            line: 0,
-            message: e.to_string(),
-        })?;
-        if c.version != CHECKPOINT_VERSION {
-            return Err(OptimizeError::CheckpointMismatch {
-                path: path.display().to_string(),
-                what: "version",
-                checkpoint: c.version.to_string(),
-                now: CHECKPOINT_VERSION.to_string(),
-            });
-        }
-        Ok(c)
-    }
 }

@@ -6,10 +6,11 @@ use std::path::PathBuf;
 
 use clap::ValueEnum;
 
+use super::config::{RunConfig, DEFAULT_SIGMA0};
 use super::objective::Task;
-use super::run::{GenerationReport, RunConfig, RunSummary, DEFAULT_SIGMA0};
+use super::run::{GenerationReport, RunSummary};
 use super::OptimizeError;
-use crate::metrics::gait::DEFAULT_SKIP_SECONDS;
+use crate::analysis::DEFAULT_SKIP_SECONDS;
 use crate::Model;
 
 /// Stage-3 task on the command line.

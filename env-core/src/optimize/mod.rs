@@ -6,7 +6,8 @@
 //! | [`test_functions`] | the usual benchmark objectives | §7.4 |
 //! | [`objective`] | a walk's fall/steadiness/metrics → staged cost (survive → steady → task) | §5.2, §4.2, paper eqs. 1–2 |
 //! | [`space`] | named reflex parameters ↔ normalised CMA-ES coordinates | docs/model.md §9.4, docs/metrics.md §7.3 |
-//! | [`archive`] | steady gaits (JSON lines), checkpoint (re-derived by replay), log | — |
+//! | [`config`] | the settings of a run, and the checkpoint that stores them with the f-values told (re-derived by replay) | — |
+//! | [`archive`] | steady gaits (JSON lines), log, the files of a run directory | — |
 //! | [`run`] | settings → generations in parallel → files in a run directory | §5, §7 |
 //! | [`cli`] | `vpp optimize` options → run settings, thread pool, progress lines (shared with `vpp-bridge optimize`) | — |
 //! | [`reproduce`] | the study: default gait, both runs, step-down and CF of archived gaits → summary | paper Results, §6 |
@@ -16,6 +17,7 @@
 pub mod archive;
 pub mod cli;
 pub mod cmaes;
+pub mod config;
 mod error;
 pub mod objective;
 pub mod reproduce;

@@ -20,7 +20,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::OptimizeError;
-use crate::metrics::{analyze, AnalysisOptions, GaitMetrics};
+use crate::analysis::{analyze, AnalysisOptions, GaitMetrics};
 use crate::sim::FallReason;
 use crate::{Model, SimOptions, Status, Walker};
 

@@ -19,10 +19,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::archive::{write_atomic, Archive, ArchiveRecord, ARCHIVE_FILE};
+use super::config::RunConfig;
 use super::objective::{simulate_outcome, EpisodeMetrics, ObjectiveOptions, Task};
-use super::run::{run, GenerationObserver, RunConfig, RunSummary};
+use super::run::{run, GenerationObserver, RunSummary};
 use super::OptimizeError;
-use crate::metrics::{stepdown, StepDownOptions};
+use crate::analysis::{stepdown, StepDownOptions};
 use crate::{Model, SimOptions};
 
 /// How much time to spend.

@@ -4,7 +4,8 @@
 //! defaults, two runs with eqs. 1 and 2).
 //!
 //! ```no_run
-//! use env_core::optimize::run::{run, RunConfig};
+//! use env_core::optimize::config::RunConfig;
+//! use env_core::optimize::run::run;
 //! use env_core::optimize::objective::Task;
 //! let config = RunConfig { generations: 100, ..RunConfig::new(Task::MinR2) };
 //! let mut progress = |g: &env_core::optimize::run::GenerationReport| {
@@ -35,110 +36,15 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::archive::{
-    truncate_log, write_atomic, Archive, ArchiveRecord, Checkpoint, ARCHIVE_FILE, BEST_FILE,
-    CHECKPOINT_FILE, CHECKPOINT_VERSION, LOG_FILE,
+    truncate_log, write_atomic, Archive, ArchiveRecord, ARCHIVE_FILE, BEST_FILE, CHECKPOINT_FILE,
+    LOG_FILE,
 };
 use super::cmaes::{CmaesOptions, CmaesState, StrategyParams};
-use super::objective::{evaluate, ObjectiveOptions, Outcome, Score, Stage, Task};
-use super::space::{ParamSpace, HIP_PARAMETERS};
+use super::config::{Checkpoint, RunConfig, CHECKPOINT_VERSION};
+use super::objective::{evaluate, ObjectiveOptions, Outcome, Score, Stage};
+use super::space::ParamSpace;
 use super::OptimizeError;
 use crate::{Model, SimOptions};
-
-/// Default initial step size in normalised coordinates (2 % of each parameter's range).
-pub const DEFAULT_SIGMA0: f64 = 0.02;
-
-/// The settings of a run (all of it is stored in the checkpoint).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunConfig {
-    /// The staged objective.
-    pub objective: ObjectiveOptions,
-    /// Names of the optimised reflex parameters; default [`HIP_PARAMETERS`] (docs/model.md §9.4,
-    /// **UNVERIFIED**).
-    pub params: Vec<String>,
-    /// The start point and the values of every parameter not optimised; default the GH2010
-    /// defaults, as the paper.
-    pub base: Model,
-    /// Initial step size in normalised coordinates (see [`super::space`]); default
-    /// [`DEFAULT_SIGMA0`].
-    pub sigma0: f64,
-    /// Population size; `None` for 4 + ⌊3 ln n⌋ (11 for n = 12).
-    pub lambda: Option<usize>,
-    /// Seed of the CMA-ES deviates.
-    pub seed: u64,
-    /// Generations to run (a resumed run continues up to this count).
-    pub generations: usize,
-    /// Simulation options; always [`SimOptions::default`] unless a test needs otherwise.
-    pub sim: SimOptions,
-}
-
-impl RunConfig {
-    /// The defaults for `task`: hip parameters, GH2010 start, σ₀ = 0.02, seed 1, 100
-    /// generations of 20 s walks.
-    pub fn new(task: Task) -> Self {
-        Self {
-            objective: ObjectiveOptions {
-                task,
-                ..Default::default()
-            },
-            params: HIP_PARAMETERS.iter().map(|s| s.to_string()).collect(),
-            base: Model::default(),
-            sigma0: DEFAULT_SIGMA0,
-            lambda: None,
-            seed: 1,
-            generations: 100,
-            sim: SimOptions::default(),
-        }
-    }
-
-    /// The search space of `params`.
-    pub fn space(&self) -> Result<ParamSpace, OptimizeError> {
-        ParamSpace::new(&self.params)
-    }
-
-    fn validate(&self) -> Result<(), OptimizeError> {
-        self.objective.validate()?;
-        if !(self.sigma0.is_finite() && self.sigma0 > 0.0 && self.sigma0 <= 0.5) {
-            return Err(OptimizeError::InvalidOption {
-                name: "sigma0",
-                value: self.sigma0.to_string(),
-                reason: "must be in (0, 0.5] (normalised coordinates)",
-            });
-        }
-        self.base.validate()?;
-        Ok(())
-    }
-
-    /// The first setting (other than `generations`) in which `self` and `other` differ.
-    fn difference(&self, other: &RunConfig) -> Option<(&'static str, String, String)> {
-        let json = |v: &dyn erased::Json| v.json();
-        let fields: [(&'static str, &dyn erased::Json, &dyn erased::Json); 7] = [
-            ("objective", &self.objective, &other.objective),
-            ("params", &self.params, &other.params),
-            ("base", &self.base, &other.base),
-            ("sigma0", &self.sigma0, &other.sigma0),
-            ("lambda", &self.lambda, &other.lambda),
-            ("seed", &self.seed, &other.seed),
-            ("sim", &self.sim, &other.sim),
-        ];
-        fields
-            .into_iter()
-            .find(|(_, a, b)| json(*a) != json(*b))
-            .map(|(name, a, b)| (name, json(a), json(b)))
-    }
-}
-
-mod erased {
-    /// Any serialisable value as its JSON text (for comparing and quoting settings).
-    pub trait Json {
-        fn json(&self) -> String;
-    }
-    impl<T: serde::Serialize> Json for T {
-        fn json(&self) -> String {
-            serde_json::to_string(self).expect("settings serialise")
-        }
-    }
-}
 
 /// One evaluated candidate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -316,7 +222,7 @@ impl Optimizer {
         })
     }
 
-    /// Rebuilds the run of `checkpoint` by replaying its f-values (see [`super::archive`]),
+    /// Rebuilds the run of `checkpoint` by replaying its f-values (see [`super::config`]),
     /// continuing with `config` (which may ask for more generations).
     ///
     /// # Errors

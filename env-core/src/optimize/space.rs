@@ -11,26 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::cmaes::BoxBounds;
 use super::OptimizeError;
-use crate::params::{Model, ReflexParams};
-
-/// The default optimised set: the 12 hip-muscle control parameters of docs/model.md §9.4
-/// (stance: k_p, k_d, θ_ref, S0_BAL, ΔS; swing: G_HFL, l_off,HFL, k_lean, G_HAMHFL, l_off,HAM,
-/// G_HAM, G_GLU). **UNVERIFIED**: docs/model.md §9.4's most plausible reading of the paper's "12 model
-/// control parameters", which the paper does not list.
-pub const HIP_PARAMETERS: [&str; 12] = [
-    "k_p",
-    "k_d",
-    "theta_ref",
-    "s0_bal",
-    "delta_s",
-    "g_hfl",
-    "l_off_hfl",
-    "k_lean",
-    "g_ham_hfl",
-    "l_off_ham",
-    "g_ham",
-    "g_glu",
-];
+use crate::params::{Model, ReflexParams, HIP_PARAMETERS};
 
 /// A named subset of the reflex parameters with its bounds (the CMA-ES search space).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

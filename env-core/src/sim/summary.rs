@@ -2,13 +2,25 @@
 //! step length, stride time), computed from the walker's own touchdown events.
 //!
 //! Touchdown here is the kinematic leg contact (heel or ball on the ground, docs/model.md §2.2), exact to
-//! one integration step. The GRF-threshold gait events of docs/metrics.md §1 live in `metrics`.
+//! one integration step. The GRF-threshold gait events of docs/metrics.md §1 are
+//! `metrics::detect_gait_events`, applied to a recorded walk by `analysis`.
 
 use serde::{Deserialize, Serialize};
 
 use super::{dynamics, FallReason, Status, Walker};
 use crate::body::{Leg, Point};
 use crate::metrics;
+
+impl From<Leg> for metrics::Foot {
+    /// The metrics' name of the simulator's leg. It lives here, in the simulator, because the
+    /// metrics know nothing of the simulator (they serve force-plate data too).
+    fn from(leg: Leg) -> Self {
+        match leg {
+            Leg::Left => metrics::Foot::Left,
+            Leg::Right => metrics::Foot::Right,
+        }
+    }
+}
 
 /// Analysis window: the last 10 s of the run, or the whole run if it is shorter.
 pub const WINDOW_SECONDS: f64 = 10.0;

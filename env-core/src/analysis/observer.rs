@@ -4,7 +4,7 @@
 //! rollout; docs/metrics.md §2–§4).
 //!
 //! ```no_run
-//! use env_core::metrics::{simulate_with_metrics, AnalysisOptions, StrideMetrics};
+//! use env_core::analysis::{simulate_with_metrics, AnalysisOptions, StrideMetrics};
 //! use env_core::{Model, SimOptions};
 //! let mut r2 = Vec::new();
 //! let mut on_stride = |s: &StrideMetrics| r2.push(s.ip.r2.r2);
@@ -17,9 +17,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::gait::{analyze, strides_ending_after, Columns};
-use super::{AnalysisOptions, GaitMetrics, MetricsError, StrideMetrics};
+use super::gait::{
+    analyze, strides_ending_after, AnalysisOptions, Columns, GaitMetrics, StrideMetrics,
+};
 use crate::error::ModelError;
+use crate::metrics::MetricsError;
 use crate::sim::{GaitSummary, Status};
 use crate::{Model, SimOptions, Walker};
 

@@ -4,13 +4,13 @@
 //! cost of transport. docs/metrics.md §1–§4 and §8; docs/model.md §8.5 (the first seconds of a walk are
 //! aperiodic and are skipped).
 //!
-//! This is the adapter between the simulator's recorder and the slice functions of the sibling
-//! modules; it adds no formula of its own. The trajectory's vertical axis `y` is the metrics'
+//! This is the adapter between the simulator's recorder and the slice functions of
+//! [`crate::metrics`]; it adds no formula of its own. The trajectory's vertical axis `y` is the metrics'
 //! `z` (docs/metrics.md §1).
 
 use serde::{Deserialize, Serialize};
 
-use super::{
+use crate::metrics::{
     average_speed, cadence, collision_angles, collision_per_stride, detect_gait_events,
     ip_r2_single_support, mean_stride_time, mechanical_cot, mos_at_heel_strikes, steadiness,
     step_lengths, CollisionAngles, CollisionWeighting, EventOptions, FootPoints, GaitEvent,
