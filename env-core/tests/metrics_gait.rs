@@ -1,5 +1,5 @@
-//! Gait metrics of the default walk, the metric callbacks, the step-down protocol and the
-//! `vpp evaluate` / `vpp stepdown` commands (issue 3; docs/metrics.md §2–§4, §6).
+//! Gait metrics of the default walk, the metric callbacks and the step-down protocol (issue 3;
+//! docs/metrics.md §2–§4, §6). The `vpp` commands are tested with the binary, in `cli/tests`.
 
 use std::sync::OnceLock;
 
@@ -300,41 +300,4 @@ fn a_step_down_too_deep_to_walk_on_is_a_failure_with_a_reason() {
     assert!(!t.recovered && t.fall_reason.is_some(), "{t:?}");
     assert_eq!(report.max_recovered_m, 0.0);
     assert_eq!(report.first_failure_m, Some(0.30));
-}
-
-#[test]
-fn vpp_evaluate_prints_summary_and_metrics_as_json() {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_vpp"))
-        .args(["evaluate", "--json", "--seconds", "12"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for key in [
-        "r2",
-        "ip_x_m",
-        "ip_z_m",
-        "r2_lsq",
-        "collision_fraction",
-        "mos_range_m",
-    ] {
-        assert!(
-            v[key].as_f64().is_some_and(f64::is_finite),
-            "{key}: {}",
-            v[key]
-        );
-    }
-    assert!(v["steady"].is_boolean(), "{v}");
-    assert!(v["heel_strikes"].as_u64().is_some_and(|n| n >= 10), "{v}");
-    // The `simulate` summary's fields are there too.
-    assert_eq!(v["fell"], false);
-    assert!(
-        (v["sim_seconds"].as_f64().unwrap() - 12.0).abs() < 1e-6,
-        "{v}"
-    );
-    assert!(v["speed_mps"].as_f64().is_some(), "{v}");
 }

@@ -1,6 +1,6 @@
 //! Optimisation runs with tiny budgets (issue 4): thread-count independence, checkpoint and
-//! resume, the archive, and the `vpp optimize` command. Walks are short (6 s, analysed from 2 s)
-//! so the whole file stays in CI time.
+//! resume, the archive (the `vpp optimize` command is tested with the binary, in `cli/tests`).
+//! Walks are short (6 s, analysed from 2 s) so the whole file stays in CI time.
 
 use std::path::{Path, PathBuf};
 
@@ -52,15 +52,6 @@ impl env_core::optimize::run::GenerationObserver for Collect {
         self.0.extend_from_slice(candidates);
         self.1.push(report.clone());
     }
-}
-
-/// Runs `vpp` with `args` and `path` appended.
-fn vpp(args: &[&str], path: &Path) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_vpp"))
-        .args(args)
-        .arg(path)
-        .output()
-        .unwrap()
 }
 
 fn read(dir: &Path, file: &str) -> String {
@@ -198,38 +189,4 @@ fn archive_holds_exactly_the_steady_candidates_and_round_trips() {
     // Reports: one per generation, counts add up to λ.
     assert_eq!(all.1.len(), 2);
     assert!(all.1.iter().all(|g| g.stages.iter().sum::<usize>() == 4));
-}
-
-#[test]
-fn vpp_optimize_writes_the_three_files_and_best_json_evaluates() {
-    let dir = scratch("cli");
-    let tiny = "optimize --task min_r2 --generations 1 --lambda 4 --seconds 6 --skip 2 \
-                --optimize k_p,k_d --threads 2 --seed 3 --quiet --out";
-    let out = vpp(&tiny.split_whitespace().collect::<Vec<_>>(), &dir);
-    let stderr = |o: &std::process::Output| String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(out.status.success(), "{}", stderr(&out));
-    for f in ["best.json", ARCHIVE_FILE, LOG_FILE, CHECKPOINT_FILE] {
-        assert!(dir.join(f).exists(), "{f} missing");
-    }
-    assert_eq!(read(&dir, LOG_FILE).lines().count(), 2);
-    let args = [
-        "evaluate",
-        "--seconds",
-        "6",
-        "--skip",
-        "2",
-        "--json",
-        "--params",
-    ];
-    let eval = vpp(&args, &dir.join("best.json"));
-    assert!(eval.status.success(), "{}", stderr(&eval));
-    let v: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
-    assert!(v["sim_seconds"].as_f64().unwrap() > 0.0);
-
-    // Bad input is an error message, not a panic.
-    let args = ["optimize", "--task", "max_r2", "--target-speed=-1", "--out"];
-    let bad = vpp(&args, &dir.join("bad"));
-    assert!(!bad.status.success());
-    let err = stderr(&bad);
-    assert!(err.contains("target_speed") && err.contains("-1"), "{err}");
 }

@@ -9,13 +9,11 @@
 //! | [`config`] | the settings of a run, and the checkpoint that stores them with the f-values told (re-derived by replay) | — |
 //! | [`archive`] | steady gaits (JSON lines), log, the files of a run directory | — |
 //! | [`run`] | settings → generations in parallel → files in a run directory | §5, §7 |
-//! | [`cli`] | `vpp optimize` options → run settings, thread pool, progress lines (shared with `vpp-bridge optimize`) | — |
 //! | [`reproduce`] | the study: default gait, both runs, step-down and CF of archived gaits → summary | paper Results, §6 |
 
 #![deny(missing_docs)]
 
 pub mod archive;
-pub mod cli;
 pub mod cmaes;
 pub mod config;
 mod error;

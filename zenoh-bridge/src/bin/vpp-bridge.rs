@@ -19,12 +19,12 @@ use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 use env_core::env::{ActionMode, EnvSpec};
-use env_core::optimize::cli::{print_run, progress_line, with_threads, OptimizeArgs};
 use env_core::optimize::run::{run_with, RunSummary};
 use vpp_bridge::config::SessionOptions;
 use vpp_bridge::farm::{RemoteEvaluator, Servers};
 use vpp_bridge::server::{serve, ServerOptions};
 use vpp_bridge::BridgeError;
+use vpp_cli::optimize::{print_run, progress_line, with_threads, OptimizeArgs};
 use zenoh::{Session, Wait};
 
 #[derive(Parser)]

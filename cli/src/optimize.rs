@@ -5,13 +5,12 @@
 use std::path::PathBuf;
 
 use clap::ValueEnum;
-
-use super::config::{RunConfig, DEFAULT_SIGMA0};
-use super::objective::Task;
-use super::run::{GenerationReport, RunSummary};
-use super::OptimizeError;
-use crate::analysis::DEFAULT_SKIP_SECONDS;
-use crate::Model;
+use env_core::analysis::DEFAULT_SKIP_SECONDS;
+use env_core::optimize::config::{RunConfig, DEFAULT_SIGMA0};
+use env_core::optimize::objective::Task;
+use env_core::optimize::run::{GenerationReport, RunSummary};
+use env_core::optimize::OptimizeError;
+use env_core::Model;
 
 /// Stage-3 task on the command line.
 #[derive(Clone, Copy, Debug, ValueEnum)]

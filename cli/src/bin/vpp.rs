@@ -2,9 +2,11 @@
 //!
 //! `vpp simulate` runs the Geyer & Herr walker and prints a gait summary; `vpp evaluate` adds
 //! the gait metrics of docs/metrics.md §2–§4; `vpp stepdown` runs the step-down protocol of
-//! docs/metrics.md §6; `vpp params` prints parameter files.
+//! docs/metrics.md §6; `vpp optimize` and `vpp reproduce` run the CMA-ES and the study
+//! (docs/metrics.md §5-§7); `vpp params` prints parameter files. The engine returns data; this
+//! file parses the flags and prints.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -13,12 +15,13 @@ use env_core::analysis::{
     StrideMetrics, DEFAULT_SKIP_SECONDS,
 };
 use env_core::body::Leg;
-use env_core::optimize::cli::{print_run, progress_line, with_threads, OptimizeArgs, RunArgs};
 use env_core::optimize::reproduce::{reproduce, Budget, ReproduceOptions, Summary};
 use env_core::optimize::run::{run, RunSummary};
 use env_core::optimize::OptimizeError;
 use env_core::sim::{Scheme, StepDownAt, Terrain};
 use env_core::{GaitSummary, Model, ModelError, SimOptions, Walker};
+use vpp_cli::figures::draw_figures;
+use vpp_cli::optimize::{print_run, progress_line, with_threads, OptimizeArgs, RunArgs};
 
 #[derive(Parser)]
 #[command(
@@ -322,56 +325,6 @@ fn reproduce_study(args: &ReproduceArgs) -> Result<Summary, OptimizeError> {
     })
 }
 
-/// The interpreter that draws the figures: `--python`, else `$VPP_PYTHON`, else the project's
-/// venv (`scripts/python-env.sh` makes ./.venv), else `python3` on PATH.
-fn python_interpreter(given: Option<&Path>) -> PathBuf {
-    if let Some(p) = given {
-        return p.to_path_buf();
-    }
-    if let Some(p) = std::env::var_os("VPP_PYTHON") {
-        return PathBuf::from(p);
-    }
-    let venv = Path::new(".venv/bin/python");
-    if venv.exists() {
-        return venv.to_path_buf();
-    }
-    PathBuf::from("python3")
-}
-
-/// Draws Fig. 2-4 and the gait animations next to `summary.json` by running
-/// `python -m vppwalker.figures OUT`. The drawing lives in the Python package (matplotlib,
-/// imageio): one code path serves this command, the quick-start and notebooks. The summary is
-/// already written when this runs, so a missing or broken Python loses nothing; the message
-/// says how to finish (`python -m vppwalker.figures OUT` by hand).
-fn draw_figures(args: &ReproduceArgs) -> ExitCode {
-    let python = python_interpreter(args.python.as_deref());
-    if !args.common.quiet {
-        eprintln!("drawing the figures with {}", python.display());
-    }
-    let status = std::process::Command::new(&python)
-        .args(["-m", "vppwalker.figures"])
-        .arg(&args.out)
-        .args(["--seconds", &args.common.seconds.to_string()])
-        .stdout(if args.common.quiet {
-            std::process::Stdio::null()
-        } else {
-            std::process::Stdio::inherit()
-        })
-        .status();
-    let why = match status {
-        Ok(s) if s.success() => return ExitCode::SUCCESS,
-        Ok(s) => format!("`{} -m vppwalker.figures` failed ({s})", python.display()),
-        Err(e) => format!("cannot run {}: {e}", python.display()),
-    };
-    eprintln!(
-        "vpp: {why}. summary.json is written; draw the figures later with \
-         `python -m vppwalker.figures {}` in an environment that has vppwalker \
-         (scripts/python-env.sh), or pass --python PATH or --no-figures",
-        args.out.display()
-    );
-    ExitCode::from(3)
-}
-
 fn print_summary(s: &Summary) {
     println!(
         "{:<8} {:>10} {:>12} {:>10} {:>8} {:>12}",
@@ -549,7 +502,12 @@ fn main() -> ExitCode {
             if code != ExitCode::SUCCESS || args.no_figures {
                 return code;
             }
-            draw_figures(&args)
+            draw_figures(
+                args.python.as_deref(),
+                &args.out,
+                args.common.seconds,
+                args.common.quiet,
+            )
         }
     }
 }
