@@ -44,6 +44,14 @@ impl<const C: usize> DelayLine<C> {
         }
     }
 
+    /// Same delay and buffer as `other` (whatever the samples held): built for the same delay
+    /// and step.
+    pub fn same_structure(&self, other: &Self) -> bool {
+        self.buffer.len() == other.buffer.len()
+            && self.whole_steps == other.whole_steps
+            && self.fraction.to_bits() == other.fraction.to_bits()
+    }
+
     /// Store the sample of the current step and return the delayed value for this step.
     pub fn push(&mut self, x: [f64; C]) -> [f64; C] {
         let n = self.buffer.len();
@@ -185,6 +193,19 @@ impl ReflexState {
             theta_takeoff: [0.0; 2],
             delayed: [DelayedLeg::default(); 2],
         }
+    }
+
+    /// Same delay lines and load filter as `other`: memory of a controller with the same
+    /// delays, filter and step (what a restored walker state must match).
+    pub fn same_structure(&self, other: &Self) -> bool {
+        let lines = |a: &Self, b: &Self| {
+            (0..2).all(|i| {
+                a.long[i].same_structure(&b.long[i])
+                    && a.mid[i].same_structure(&b.mid[i])
+                    && a.short[i].same_structure(&b.short[i])
+            }) && a.trunk.same_structure(&b.trunk)
+        };
+        lines(self, other) && self.filter_gain.to_bits() == other.filter_gain.to_bits()
     }
 
     /// One controller step: push this step's sensor samples through the delays, update the

@@ -4,6 +4,12 @@
 //! (touchdown, stick/slide) → one dynamics evaluation → sensors → reflex controller (stimulations
 //! held over the step) → integration → divergence check. Discrete states change only here,
 //! between steps, never inside the stages of a Runge-Kutta step.
+//!
+//! **Model, input, state.** A walker's [`Model`] and [`SimOptions`] are fixed when it is built.
+//! The reflex parameters the controller applies are an input ([`Walker::set_reflex`]), which
+//! starts as the model's and leaves the model alone. Everything a run changes is its
+//! [`State`], down to the record of events and samples, so [`Walker::state`] and
+//! [`Walker::set_state`] save and restore a run exactly.
 
 pub mod dynamics;
 pub mod integrator;
@@ -275,9 +281,11 @@ pub enum Status {
     Stopped(FallReason),
 }
 
-/// A leg touchdown or lift-off (leg contact = heel or ball on the ground).
+/// A leg touchdown or lift-off: the leg's contact flag (heel or ball on the ground, exact to one
+/// integration step) changed. Not to be confused with [`crate::metrics::GaitEvent`], a
+/// touchdown or lift-off found by a threshold on the vertical ground reaction force.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GaitEvent {
+pub struct LegContactEvent {
     /// Time (s).
     pub time: f64,
     /// Leg.
@@ -297,7 +305,9 @@ pub struct GaitEvent {
     pub com_vx: f64,
 }
 
-/// Mutable state of a walker (continuous, discrete, controller memory).
+/// Everything a run changes: continuous and discrete state, controller memory, the walker's
+/// status and what it has recorded. A clone taken with [`Walker::state`] and given back with
+/// [`Walker::set_state`] continues the run bit for bit.
 #[derive(Clone, Debug)]
 pub struct State {
     /// Simulated time (s).
@@ -314,6 +324,24 @@ pub struct State {
     pub stimulation: [f64; NM],
     /// Current ground profile.
     pub ground: Ground,
+    /// Leg contact flags at the last discrete update, left then right: a touchdown or lift-off
+    /// is a change of these.
+    pub leg_contact: [bool; 2],
+    /// Running, or stopped with the reason.
+    pub status: Status,
+    /// What the run has recorded so far.
+    pub record: Record,
+}
+
+/// The record of a run: its leg contact events and its trajectory samples.
+#[derive(Clone, Debug, Default)]
+pub struct Record {
+    /// Leg touchdowns and lift-offs, in time order.
+    pub events: Vec<LegContactEvent>,
+    /// Samples every `SimOptions::record_interval` (empty without one).
+    pub trajectory: Trajectory,
+    /// Time of the next trajectory sample (s).
+    pub next_sample: f64,
 }
 
 /// Hook to change the stimulations the reflexes computed, before they are applied (used by the
@@ -325,14 +353,12 @@ pub type StimulationFn<'a> = dyn FnMut(&mut [f64; NM], &State) + 'a;
 /// The Geyer & Herr walker.
 #[derive(Clone, Debug)]
 pub struct Walker {
+    /// The model and its derived constants: fixed for the walker's life.
     plant: Plant,
     options: SimOptions,
+    /// The reflex controller's parameters: an input, initially the model's (see the module doc).
+    reflex: ReflexParams,
     state: State,
-    status: Status,
-    trajectory: Trajectory,
-    events: Vec<GaitEvent>,
-    leg_contact_prev: [bool; 2],
-    next_record: f64,
 }
 
 impl Walker {
@@ -375,54 +401,77 @@ impl Walker {
             ),
             stimulation: [m.controller.min_stimulation; NM],
             ground,
+            leg_contact: [false; 2],
+            status: Status::Running,
+            record: Record::default(),
         };
         Ok(Self {
+            reflex: m.reflex.clone(),
             plant,
             options,
             state,
-            status: Status::Running,
-            trajectory: Trajectory::default(),
-            events: Vec::new(),
-            leg_contact_prev: [false; 2],
-            next_record: 0.0,
         })
     }
 
-    /// The parameters.
+    /// The model the walker was built with (its `reflex` are the initial controller
+    /// parameters; [`Walker::reflex`] are the current ones).
     pub fn model(&self) -> &Model {
         &self.plant.model
+    }
+    /// The reflex parameters the controller applies now.
+    pub fn reflex(&self) -> &ReflexParams {
+        &self.reflex
     }
     /// The run options.
     pub fn options(&self) -> &SimOptions {
         &self.options
     }
-    /// The current state.
+    /// The current state (clone it to save the run; [`Walker::set_state`] restores it).
     pub fn state(&self) -> &State {
         &self.state
     }
+    /// Continue from `state`, a state of a walker with this model and these options (saved
+    /// with [`Walker::state`]): the walk from there is bit-identical to the one that followed
+    /// when it was saved, as long as the controller input ([`Walker::set_reflex`]) is the same.
+    ///
+    /// # Errors
+    /// [`ModelError::Options`] when the state's controller memory has other delay lines than
+    /// this walker's (a state of another integration step or controller); nothing changes then.
+    pub fn set_state(&mut self, state: State) -> Result<(), ModelError> {
+        if !state.reflex.same_structure(&self.state.reflex) {
+            return Err(ModelError::Options(
+                "the state's reflex delay lines differ from this walker's: it comes from a \
+                 walker with another step or controller"
+                    .into(),
+            ));
+        }
+        self.state = state;
+        Ok(())
+    }
     /// Running or stopped (with the reason).
     pub fn status(&self) -> &Status {
-        &self.status
+        &self.state.status
     }
     /// The recorded trajectory.
     pub fn trajectory(&self) -> &Trajectory {
-        &self.trajectory
+        &self.state.record.trajectory
     }
     /// Leg touchdowns and lift-offs so far.
-    pub fn events(&self) -> &[GaitEvent] {
-        &self.events
+    pub fn events(&self) -> &[LegContactEvent] {
+        &self.state.record.events
     }
     /// The derived model constants.
     pub fn plant(&self) -> &Plant {
         &self.plant
     }
 
-    /// Replace the reflex control values from now on (the RL `reflex` action mode changes them
-    /// between control intervals). Checked against [`ReflexParams::BOUNDS`]; on error nothing
-    /// changes. Nothing is derived from these values, so the plant stays valid.
+    /// Replace the reflex parameters the controller applies from now on (the RL `reflex`
+    /// action mode changes them between control intervals). They are the controller's input,
+    /// not part of the model: [`Walker::model`] keeps the values it was built with. Checked
+    /// against [`ReflexParams::BOUNDS`]; on error nothing changes.
     pub fn set_reflex(&mut self, reflex: ReflexParams) -> Result<(), ModelError> {
         reflex.validate()?;
-        self.plant.model.reflex = reflex;
+        self.reflex = reflex;
         Ok(())
     }
 
@@ -441,14 +490,14 @@ impl Walker {
             None => &mut no_hook,
         };
         for _ in 0..n {
-            if self.status != Status::Running {
+            if self.state.status != Status::Running {
                 break;
             }
             if let Err(reason) = self.step(has_hook.then_some(&mut *hook)) {
-                self.status = Status::Stopped(reason);
+                self.state.status = Status::Stopped(reason);
             }
         }
-        &self.status
+        &self.state.status
     }
 
     /// Run until `seconds` of simulated time or a fall; returns the gait summary.
@@ -475,7 +524,7 @@ impl Walker {
         let stim = self
             .state
             .reflex
-            .step(&self.plant.model.reflex, c, &self.plant.fmax, &sensors);
+            .step(&self.reflex, c, &self.plant.fmax, &sensors);
         let mut flat = [0.0; NM];
         flat[..7].copy_from_slice(&stim[0]);
         flat[7..].copy_from_slice(&stim[1]);
@@ -490,9 +539,15 @@ impl Walker {
             }
         }
         self.state.stimulation = flat;
-        if self.options.record_interval.is_some() && self.state.time >= self.next_record - 0.5 * h {
-            self.trajectory.record(&self.plant, &self.state, &ev);
-            self.next_record += self.options.record_interval.unwrap_or(f64::INFINITY);
+        if let Some(interval) = self.options.record_interval {
+            if self.state.time >= self.state.record.next_sample - 0.5 * h {
+                // A sample reads the state the trajectory belongs to: take the trajectory out
+                // while the sample is written (a move, no copy of the samples).
+                let mut trajectory = std::mem::take(&mut self.state.record.trajectory);
+                trajectory.record(&self.plant, &self.state, &ev);
+                self.state.record.trajectory = trajectory;
+                self.state.record.next_sample += interval;
+            }
         }
         let mut inputs = integrator::StepInputs {
             ground: &self.state.ground,
@@ -572,9 +627,9 @@ impl Walker {
         let now = self.leg_contacts();
         for leg in Leg::BOTH {
             let i = leg.index();
-            if now[i] != self.leg_contact_prev[i] {
+            if now[i] != self.state.leg_contact[i] {
                 let (com, com_vel) = self.plant.skeleton.com(kin);
-                self.events.push(GaitEvent {
+                self.state.record.events.push(LegContactEvent {
                     time: self.state.time,
                     leg,
                     touchdown: now[i],
@@ -587,7 +642,7 @@ impl Walker {
                 self.place_step_down(leg, now[i], kin);
             }
         }
-        self.leg_contact_prev = now;
+        self.state.leg_contact = now;
     }
 
     fn place_step_down(&mut self, leg: Leg, touchdown: bool, kin: &Kinematics) {
