@@ -19,6 +19,11 @@
 //! | 71 | 14 | MTU force F / F_max | 1 |
 //! | 85 | 22 | optional (`delayed_observation`): per leg L then R the delayed reflex inputs F_SOL, F_GAS, TA stretch, F_VAS, knee over-extension, stance, F_HAM, F_GLU, HAM stretch, HFL stretch, load | as the reflexes see them |
 //!
+//! The layout is written once, as the table `BASE` (+ `DELAYED`) of this file: each block's
+//! length, its row of the table above, its component names, its bounds and how its values are
+//! read. [`obs_names`], [`bounds`] and [`write`] walk that table, so they cannot disagree, and a
+//! test checks the table above against it.
+//!
 //! Bounds ([`bounds`], the Gymnasium observation space): where the physics or the fall criteria
 //! bound a value it gets that bound; contact flags, stance and activations lie in [0, 1]
 //! (activation follows (S − A)/τ with S in [0.01, 1] and h ≤ 1 ms ≪ τ, so it never overshoots),
@@ -30,17 +35,19 @@
 //! the episode before it is observed, and `write` saturates the f64 → f32 conversion), and
 //! Gymnasium's checker warns about infinite bounds.
 
-use crate::body::{Leg, Point};
-use crate::params::GRAVITY;
-use crate::sim::dynamics::{self, Evaluation, NM};
-use crate::sim::Walker;
+use nalgebra::Vector2;
+
+use crate::body::{Leg, Point, VecQ};
+use crate::params::{Model, GRAVITY};
+use crate::sim::dynamics::{self, Evaluation, Plant, NM};
+use crate::sim::{FallCriteria, State, Walker};
 
 /// Version of the layout; bump on any change of order or meaning.
 pub const OBS_VERSION: u32 = 1;
 /// Length of the base observation.
-pub const OBS_BASE: usize = 85;
+pub const OBS_BASE: usize = total(&BASE);
 /// Length of the optional delayed sensory block.
-pub const OBS_DELAYED: usize = 22;
+pub const OBS_DELAYED: usize = DELAYED.len;
 
 /// The fall check runs at the start of each integration step, so the observation at a fall
 /// shows a state past a limit by one integration step's motion (h ≤ 1 ms): the angle and hip
@@ -54,6 +61,59 @@ pub const fn obs_dim(delayed: bool) -> usize {
     } else {
         OBS_BASE
     }
+}
+
+/// What the values are read from: the walker's state, one evaluation of it, and the values
+/// several blocks share.
+struct Reading<'a> {
+    state: &'a State,
+    plant: &'a Plant,
+    ev: &'a Evaluation,
+    qd: VecQ,
+    com_vel: Vector2<f64>,
+    /// Body weight m·g (N): the ground forces' unit.
+    weight: f64,
+}
+
+/// What the bounds depend on: the model (joint ranges) and the fall criteria in force.
+struct Limits<'a> {
+    model: &'a Model,
+    fall: &'a FallCriteria,
+}
+
+/// One block of consecutive observation components: a row of the layout table.
+struct Block {
+    /// Number of components.
+    len: usize,
+    /// The table's "content" column (read by the test that checks the module doc's table).
+    #[cfg_attr(not(test), allow(dead_code))]
+    content: &'static str,
+    /// The table's "unit / normalisation" column (read by the same test).
+    #[cfg_attr(not(test), allow(dead_code))]
+    unit: &'static str,
+    /// The name of component `k` of the block.
+    name: fn(usize) -> String,
+    /// (low, high) of component `k` (f64, saturated to float32 by [`bounds`]).
+    bounds: fn(&Limits<'_>, usize) -> (f64, f64),
+    /// The value of component `k`.
+    value: fn(&Reading<'_>, usize) -> f64,
+}
+
+/// Components without a physical bound: the float32 range (see the module doc).
+fn unbounded(_: &Limits<'_>, _: usize) -> (f64, f64) {
+    (f64::MIN, f64::MAX)
+}
+
+fn flag(_: &Limits<'_>, _: usize) -> (f64, f64) {
+    (0.0, 1.0)
+}
+
+fn non_negative(_: &Limits<'_>, _: usize) -> (f64, f64) {
+    (0.0, f64::MAX)
+}
+
+fn bit(b: bool) -> f64 {
+    f64::from(u8::from(b))
 }
 
 const CONTACT_NAMES: [&str; 4] = ["heel_l", "ball_l", "heel_r", "ball_r"];
@@ -71,79 +131,214 @@ const DELAYED_NAMES: [&str; 11] = [
     "hfl_stretch",
     "load",
 ];
+/// Position of the stance flag in a leg's delayed inputs.
+const DELAYED_STANCE: usize = 5;
 
-/// Names of the observation components, in layout order.
-pub fn obs_names(delayed: bool) -> Vec<String> {
-    let mut n: Vec<String> = [
-        "trunk_pitch",
-        "trunk_pitch_rate",
-        "com_vx",
-        "com_vy",
-        "hip_height",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    n.extend(JOINT_NAMES.iter().map(|j| format!("{j}_angle")));
-    n.extend(JOINT_NAMES.iter().map(|j| format!("{j}_rate")));
-    for c in CONTACT_NAMES {
-        n.push(format!("{c}_fx"));
-        n.push(format!("{c}_fy"));
-    }
-    n.extend(CONTACT_NAMES.iter().map(|c| format!("{c}_contact")));
-    for what in ["activation", "fibre_length", "fibre_velocity", "force"] {
-        n.extend((0..NM).map(|k| format!("{}_{what}", crate::sim::muscle_name(k))));
-    }
-    if delayed {
-        for leg in ["l", "r"] {
-            n.extend(DELAYED_NAMES.iter().map(|d| format!("delayed_{leg}_{d}")));
+/// Coordinate of joint `k` (ankle, knee, hip of the left leg, then the right: `Leg::joints`).
+fn joint(k: usize) -> usize {
+    Leg::BOTH[k / 3].joints()[k % 3]
+}
+
+/// The base layout, in order.
+const BASE: [Block; 12] = [
+    Block {
+        len: 1,
+        content: "trunk pitch θ (forward lean positive)",
+        unit: "rad",
+        name: |_| "trunk_pitch".into(),
+        bounds: unbounded,
+        value: |r, _| r.ev.kin.trunk_pitch().0,
+    },
+    Block {
+        len: 1,
+        content: "trunk pitch rate",
+        unit: "rad/s",
+        name: |_| "trunk_pitch_rate".into(),
+        bounds: unbounded,
+        value: |r, _| r.ev.kin.trunk_pitch().1,
+    },
+    Block {
+        len: 2,
+        content: "CoM velocity x, y",
+        unit: "m/s",
+        name: |k| ["com_vx", "com_vy"][k].into(),
+        bounds: unbounded,
+        value: |r, k| r.com_vel[k],
+    },
+    Block {
+        len: 1,
+        content: "hip height above the ground below it",
+        unit: "m",
+        name: |_| "hip_height".into(),
+        bounds: |l, _| {
+            if l.fall.min_hip_height.is_finite() {
+                (l.fall.min_hip_height - FALL_MARGIN, f64::MAX)
+            } else {
+                (f64::MIN, f64::MAX)
+            }
+        },
+        value: |r, _| {
+            let hip = r.ev.kin.pos(Point::Hip);
+            hip.y - r.state.ground.height(hip.x)
+        },
+    },
+    Block {
+        len: 6,
+        content: "joint angles: L ankle, knee, hip, R ankle, knee, hip (docs/model.md §1.4)",
+        unit: "rad",
+        name: |k| format!("{}_angle", JOINT_NAMES[k]),
+        bounds: |l, k| {
+            let limits = &l.model.limits;
+            if l.fall.joint_ranges {
+                let r = [limits.ankle_range, limits.knee_range, limits.hip_range][k % 3];
+                (r[0] - FALL_MARGIN, r[1] + FALL_MARGIN)
+            } else {
+                (f64::MIN, f64::MAX)
+            }
+        },
+        value: |r, k| r.state.x[joint(k)],
+    },
+    Block {
+        len: 6,
+        content: "joint rates, same order",
+        unit: "rad/s",
+        name: |k| format!("{}_rate", JOINT_NAMES[k]),
+        bounds: unbounded,
+        value: |r, k| r.qd[joint(k)],
+    },
+    Block {
+        len: 8,
+        content: "ground force (x, y) on heel L, ball L, heel R, ball R",
+        unit: "body weights",
+        name: |k| format!("{}_f{}", CONTACT_NAMES[k / 2], ["x", "y"][k % 2]),
+        // The vertical force only pushes (docs/model.md §2.2).
+        bounds: |l, k| {
+            if k % 2 == 1 {
+                non_negative(l, k)
+            } else {
+                unbounded(l, k)
+            }
+        },
+        value: |r, k| r.ev.contact_force[k / 2][k % 2] / r.weight,
+    },
+    Block {
+        len: 4,
+        content: "contact flags, same order",
+        unit: "0/1",
+        name: |k| format!("{}_contact", CONTACT_NAMES[k]),
+        bounds: flag,
+        value: |r, k| bit(r.state.contacts[k].in_contact),
+    },
+    Block {
+        len: NM,
+        content: "muscle activation (L SOL,TA,GAS,VAS,HAM,GLU,HFL, then R)",
+        unit: "0..1",
+        name: |k| format!("{}_activation", crate::sim::muscle_name(k)),
+        bounds: flag,
+        value: |r, k| dynamics::activation(&r.state.x, k),
+    },
+    Block {
+        len: NM,
+        content: "fibre length l_ce / l_opt",
+        unit: "1",
+        name: |k| format!("{}_fibre_length", crate::sim::muscle_name(k)),
+        bounds: unbounded,
+        value: |r, k| dynamics::fibre_length(&r.state.x, k) / r.mtu(k).l_opt,
+    },
+    Block {
+        len: NM,
+        content: "fibre velocity dl_ce/dt / (v_max · l_opt)",
+        unit: "1",
+        name: |k| format!("{}_fibre_velocity", crate::sim::muscle_name(k)),
+        bounds: unbounded,
+        value: |r, k| {
+            let mtu = r.mtu(k);
+            r.ev.lce_rate[k] / (mtu.v_max * mtu.l_opt)
+        },
+    },
+    Block {
+        len: NM,
+        content: "MTU force F / F_max",
+        unit: "1",
+        name: |k| format!("{}_force", crate::sim::muscle_name(k)),
+        bounds: non_negative,
+        value: |r, k| r.ev.mtu_force[k] / r.mtu(k).f_max,
+    },
+];
+
+/// The optional block (`delayed_observation`), after [`BASE`].
+const DELAYED: Block = Block {
+    len: 2 * DELAYED_NAMES.len(),
+    content: "optional (`delayed_observation`): per leg L then R the delayed reflex inputs F_SOL, \
+              F_GAS, TA stretch, F_VAS, knee over-extension, stance, F_HAM, F_GLU, HAM stretch, \
+              HFL stretch, load",
+    unit: "as the reflexes see them",
+    name: |k| {
+        let n = DELAYED_NAMES.len();
+        format!("delayed_{}_{}", ["l", "r"][k / n], DELAYED_NAMES[k % n])
+    },
+    bounds: |l, k| {
+        if k % DELAYED_NAMES.len() == DELAYED_STANCE {
+            flag(l, k)
+        } else {
+            unbounded(l, k)
         }
+    },
+    value: |r, k| {
+        let n = DELAYED_NAMES.len();
+        let d = &r.state.reflex.delayed[k / n];
+        [
+            d.f_sol,
+            d.f_gas,
+            d.ta_stretch,
+            d.f_vas,
+            d.knee_overext,
+            bit(d.stance),
+            d.f_ham,
+            d.f_glu,
+            d.ham_stretch,
+            d.hfl_stretch,
+            d.load,
+        ][k % n]
+    },
+};
+
+const fn total(blocks: &[Block]) -> usize {
+    let mut n = 0;
+    let mut i = 0;
+    while i < blocks.len() {
+        n += blocks[i].len;
+        i += 1;
     }
     n
 }
 
+/// The blocks of the layout with or without the delayed block, in order.
+fn layout(delayed: bool) -> impl Iterator<Item = &'static Block> {
+    BASE.iter().chain(delayed.then_some(&DELAYED))
+}
+
+impl Reading<'_> {
+    fn mtu(&self, k: usize) -> &crate::params::MtuParams {
+        &self.plant.model.muscles.mtu[k % 7]
+    }
+}
+
+/// Names of the observation components, in layout order.
+pub fn obs_names(delayed: bool) -> Vec<String> {
+    layout(delayed)
+        .flat_map(|b| (0..b.len).map(b.name))
+        .collect()
+}
+
 /// (low, high) of every observation component for this model and these fall criteria (see the
 /// module doc for where each bound comes from).
-pub fn bounds(
-    model: &crate::params::Model,
-    fall: &crate::sim::FallCriteria,
-    delayed: bool,
-) -> (Vec<f32>, Vec<f32>) {
-    let n = obs_dim(delayed);
-    let (mut lo, mut hi) = (vec![f64::MIN; n], vec![f64::MAX; n]);
-    let mut set = |i: usize, l: f64, h: f64| {
-        lo[i] = l;
-        hi[i] = h;
-    };
-    if fall.min_hip_height.is_finite() {
-        set(4, fall.min_hip_height - FALL_MARGIN, f64::MAX);
-    }
-    if fall.joint_ranges {
-        let l = &model.limits;
-        for (k, r) in [l.ankle_range, l.knee_range, l.hip_range]
-            .iter()
-            .cycle()
-            .take(6)
-            .enumerate()
-        {
-            set(5 + k, r[0] - FALL_MARGIN, r[1] + FALL_MARGIN);
-        }
-    }
-    for k in 0..4 {
-        set(18 + 2 * k, 0.0, f64::MAX);
-        set(25 + k, 0.0, 1.0);
-    }
-    for k in 0..NM {
-        set(29 + k, 0.0, 1.0);
-        set(71 + k, 0.0, f64::MAX);
-    }
-    if delayed {
-        for leg in 0..2 {
-            set(OBS_BASE + 11 * leg + 5, 0.0, 1.0);
-        }
-    }
-    let f32s = |v: Vec<f64>| v.into_iter().map(saturate).collect();
-    (f32s(lo), f32s(hi))
+pub fn bounds(model: &Model, fall: &FallCriteria, delayed: bool) -> (Vec<f32>, Vec<f32>) {
+    let limits = &Limits { model, fall };
+    layout(delayed)
+        .flat_map(|b| (0..b.len).map(move |k| (b.bounds)(limits, k)))
+        .map(|(low, high)| (saturate(low), saturate(high)))
+        .unzip()
 }
 
 /// f64 → f32 clamped to the finite float32 range (NaN stays NaN).
@@ -153,59 +348,57 @@ fn saturate(v: f64) -> f32 {
 
 /// Fill `out` (length [`obs_dim`]) from the walker and an evaluation of its current state.
 pub fn write(w: &Walker, ev: &Evaluation, delayed: bool, out: &mut [f32]) {
-    let s = w.state();
-    let x = &s.x;
     let plant = w.plant();
-    let m = &plant.model;
-    let qd = dynamics::qd_of(x);
-    let (theta, theta_dot) = ev.kin.trunk_pitch();
     let (_, com_vel) = plant.skeleton.com(&ev.kin);
-    let hip = ev.kin.pos(Point::Hip);
-    let weight = plant.skeleton.total_mass * GRAVITY;
-    let mut v: [f64; OBS_BASE + OBS_DELAYED] = [0.0; OBS_BASE + OBS_DELAYED];
-    v[0] = theta;
-    v[1] = theta_dot;
-    v[2] = com_vel.x;
-    v[3] = com_vel.y;
-    v[4] = hip.y - s.ground.height(hip.x);
-    // Ankle, knee, hip of the left leg, then the right (Leg::joints order).
-    for (k, j) in Leg::BOTH.iter().flat_map(|l| l.joints()).enumerate() {
-        v[5 + k] = x[j];
-        v[11 + k] = qd[j];
+    let reading = Reading {
+        state: w.state(),
+        plant,
+        ev,
+        qd: dynamics::qd_of(&w.state().x),
+        com_vel,
+        weight: plant.skeleton.total_mass * GRAVITY,
+    };
+    let reading = &reading;
+    let values = layout(delayed).flat_map(|b| (0..b.len).map(move |k| (b.value)(reading, k)));
+    for (o, v) in out.iter_mut().zip(values) {
+        *o = saturate(v);
     }
-    for k in 0..4 {
-        v[17 + 2 * k] = ev.contact_force[k].x / weight;
-        v[18 + 2 * k] = ev.contact_force[k].y / weight;
-        v[25 + k] = f64::from(u8::from(s.contacts[k].in_contact));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The module doc's table is the layout table, row for row.
+    #[test]
+    fn the_documented_table_is_the_layout() {
+        let documented: Vec<&str> = include_str!("observation.rs")
+            .lines()
+            .filter(|l| l.starts_with("//! | ") && !l.starts_with("//! | offset"))
+            .collect();
+        let mut offset = 0;
+        let rows: Vec<String> = layout(true)
+            .map(|b| {
+                let row = format!("//! | {offset} | {} | {} | {} |", b.len, b.content, b.unit);
+                offset += b.len;
+                row
+            })
+            .collect();
+        assert_eq!(documented, rows);
+        assert_eq!(offset, obs_dim(true));
     }
-    for k in 0..NM {
-        let mtu = &m.muscles.mtu[k % 7];
-        v[29 + k] = dynamics::activation(x, k);
-        v[43 + k] = dynamics::fibre_length(x, k) / mtu.l_opt;
-        v[57 + k] = ev.lce_rate[k] / (mtu.v_max * mtu.l_opt);
-        v[71 + k] = ev.mtu_force[k] / mtu.f_max;
-    }
-    if delayed {
-        for leg in Leg::BOTH {
-            let d = &s.reflex.delayed[leg.index()];
-            let vals = [
-                d.f_sol,
-                d.f_gas,
-                d.ta_stretch,
-                d.f_vas,
-                d.knee_overext,
-                f64::from(u8::from(d.stance)),
-                d.f_ham,
-                d.f_glu,
-                d.ham_stretch,
-                d.hfl_stretch,
-                d.load,
-            ];
-            let o = OBS_BASE + 11 * leg.index();
-            v[o..o + 11].copy_from_slice(&vals);
+
+    #[test]
+    fn names_and_bounds_cover_every_component_once() {
+        let model = Model::default();
+        for delayed in [false, true] {
+            let names = obs_names(delayed);
+            let (low, high) = bounds(&model, &FallCriteria::default(), delayed);
+            let n = obs_dim(delayed);
+            assert_eq!((names.len(), low.len(), high.len()), (n, n, n));
+            let unique: std::collections::BTreeSet<&String> = names.iter().collect();
+            assert_eq!(unique.len(), n, "names are unique");
+            assert!(low.iter().zip(&high).all(|(l, h)| l <= h));
         }
-    }
-    for (o, val) in out.iter_mut().zip(v.iter()) {
-        *o = saturate(*val);
     }
 }
