@@ -84,17 +84,6 @@ pub struct ContactPoint {
     slow: bool,
 }
 
-/// What happened to a contact point in one discrete update.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ContactEvent {
-    /// Nothing changed.
-    None,
-    /// The point touched down.
-    Touchdown,
-    /// The point left the ground.
-    Liftoff,
-}
-
 /// Vertical ground force `F_y = k·δ·max(0, 1 − ẏ/v_max)` for penetration δ ≥ 0 (docs/model.md §2.2 item 2).
 pub fn vertical_force(g: &GroundParams, penetration: f64, vy: f64) -> f64 {
     if penetration <= 0.0 {
@@ -118,6 +107,22 @@ pub fn slide_force(g: &GroundParams, vx: f64, fy: f64) -> f64 {
     } else {
         -g.mu_slide * fy * vx.signum()
     }
+}
+
+/// Centre of pressure of a foot from the forces on its heel and ball (docs/model.md §2.2 item 5):
+/// `heel + r·(ball − heel)` with `r = F_y,ball/(F_y,heel + F_y,ball)`, which on flat ground is the
+/// F_y-weighted mean of the two points. `None` while the foot's vertical load is at most
+/// `min_load` (N): without load there is no CoP, and each caller says how much load its use of
+/// the CoP needs.
+pub fn centre_of_pressure(
+    heel: Vector2<f64>,
+    heel_force: Vector2<f64>,
+    ball: Vector2<f64>,
+    ball_force: Vector2<f64>,
+    min_load: f64,
+) -> Option<Vector2<f64>> {
+    let load = heel_force.y + ball_force.y;
+    (load > min_load).then(|| heel + (ball_force.y / load) * (ball - heel))
 }
 
 impl ContactPoint {
@@ -145,6 +150,10 @@ impl ContactPoint {
     /// Discrete update between integration steps: contact flag, touchdown reset, stick/slide
     /// transitions (docs/model.md §2.2 item 3). At touchdown the point enters stick with the anchor at
     /// the touchdown x, then the stick→slide test runs normally (docs/model.md §2.2).
+    ///
+    /// Touchdowns and lift-offs are not reported here: the walker's gait events are changes of
+    /// a *leg's* contact (heel or ball), which it finds by comparing the flags across steps, so
+    /// it also sees the changes the multirate scheme makes at its substeps.
     pub fn update(
         &mut self,
         g: &GroundParams,
@@ -152,18 +161,12 @@ impl ContactPoint {
         trigger: FrictionTrigger,
         p: Vector2<f64>,
         v: Vector2<f64>,
-    ) -> ContactEvent {
+    ) {
         let touching = p.y <= ground.height(p.x);
         if !touching {
-            let was = self.in_contact;
             *self = ContactPoint::default();
-            return if was {
-                ContactEvent::Liftoff
-            } else {
-                ContactEvent::None
-            };
+            return;
         }
-        let mut event = ContactEvent::None;
         if !self.in_contact {
             *self = ContactPoint {
                 in_contact: true,
@@ -172,7 +175,6 @@ impl ContactPoint {
                 over_limit: false,
                 slow: false,
             };
-            event = ContactEvent::Touchdown;
         }
         let fy = vertical_force(g, ground.height(p.x) - p.y, v.y);
         let over = stick_force(g, p.x - self.anchor, v.x, fy).abs() > g.mu_stick * fy.abs();
@@ -197,7 +199,6 @@ impl ContactPoint {
             Friction::Slide => over,
         };
         self.slow = slow;
-        event
     }
 }
 
@@ -210,12 +211,7 @@ mod tests {
     }
 
     /// One discrete update of `c` on flat ground with default constants.
-    fn at(
-        c: &mut ContactPoint,
-        trigger: FrictionTrigger,
-        p: Vector2<f64>,
-        v: Vector2<f64>,
-    ) -> ContactEvent {
+    fn at(c: &mut ContactPoint, trigger: FrictionTrigger, p: Vector2<f64>, v: Vector2<f64>) {
         c.update(&g(), &Ground::FLAT, trigger, p, v)
     }
 
@@ -231,14 +227,21 @@ mod tests {
     #[test]
     fn touchdown_enters_stick_at_the_touchdown_x() {
         let mut c = ContactPoint::default();
-        let ev = at(
+        at(
             &mut c,
             FrictionTrigger::Edge,
             Vector2::new(0.3, -1e-4),
             Vector2::new(0.0, -0.1),
         );
-        assert_eq!(ev, ContactEvent::Touchdown);
+        assert!(c.in_contact);
         assert_eq!((c.mode, c.anchor), (Friction::Stick, 0.3));
+        at(
+            &mut c,
+            FrictionTrigger::Edge,
+            Vector2::new(0.3, 1e-4),
+            Vector2::new(0.0, 0.1),
+        );
+        assert_eq!(c, ContactPoint::default(), "lift-off resets the point");
     }
 
     #[test]

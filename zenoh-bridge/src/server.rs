@@ -13,9 +13,11 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
 use env_core::body::{Point, NQ};
+use env_core::contact::centre_of_pressure;
 use env_core::env::{AutoresetMode, BatchEnv, RewardTerm, ValidSpec, GAIT_STATS};
 use env_core::params::ReflexParams;
 use env_core::sim::dynamics::{self, NM};
+use env_core::sim::trajectory;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 use zenoh::query::Query;
@@ -103,12 +105,16 @@ impl ChunkBuf {
                         let (heel, ball) = (2 * foot, 2 * foot + 1);
                         let fy = f[heel].y + f[ball].y;
                         self.grf.extend([f[heel].x + f[ball].x, fy]);
-                        if fy > 0.0 {
-                            let c = pts[heel] + (f[ball].y / fy) * (pts[ball] - pts[heel]);
-                            self.cop.extend([c.x, c.y]);
-                        } else {
-                            self.cop.extend([f64::NAN, f64::NAN]);
-                        }
+                        // The recorder's load threshold: a chunk's cop is a recorded trajectory's.
+                        let cop = centre_of_pressure(
+                            pts[heel],
+                            f[heel],
+                            pts[ball],
+                            f[ball],
+                            trajectory::COP_MIN_LOAD,
+                        );
+                        self.cop
+                            .extend(cop.map_or([f64::NAN, f64::NAN], |c| [c.x, c.y]));
                     }
                     self.stim.extend(s.stimulation.iter().map(|&v| v as f32));
                 }

@@ -10,6 +10,7 @@ use rand_distr::{Distribution, Normal};
 use super::observation;
 use super::spec::{ActionMode, SpecError, ValidSpec};
 use crate::body::{Leg, Point};
+use crate::contact::centre_of_pressure;
 use crate::metrics::{
     collision_angles, ip_r2, margin_of_stability, CollisionWeighting, IpMethod, MosOptions,
 };
@@ -95,6 +96,13 @@ impl EndReason {
         }
     }
 }
+
+/// Least vertical load (N) of the stance foot for a stride sample of the on-line IP fit. Single
+/// support is told here by the kinematic contact flags, not by the offline analysis's force
+/// threshold (docs/metrics.md §2.1), so a foot can be in contact while barely loaded; the force
+/// line of such a sample has an arbitrary direction and its CoP an ill-conditioned ratio, and it
+/// would weigh as much as any other in the fit. 1 N keeps every sample with a real load.
+const STRIDE_COP_MIN_LOAD: f64 = 1.0;
 
 /// Per-stride and per-episode gait numbers, for `info` and the metric callbacks.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -418,10 +426,9 @@ impl Env {
             let leg = if contacts[0] { 0 } else { 1 };
             let (h, b) = (ev.contact_force[2 * leg], ev.contact_force[2 * leg + 1]);
             let f: Vector2<f64> = h + b;
-            if f.y > 1.0 {
-                let ph = ev.kin.pos(Point::CONTACTS[2 * leg]);
-                let pb = ev.kin.pos(Point::CONTACTS[2 * leg + 1]);
-                let cop = ph + (b.y / f.y) * (pb - ph);
+            let heel = ev.kin.pos(Point::CONTACTS[2 * leg]);
+            let ball = ev.kin.pos(Point::CONTACTS[2 * leg + 1]);
+            if let Some(cop) = centre_of_pressure(heel, h, ball, b, STRIDE_COP_MIN_LOAD) {
                 self.stride.cop_x.push(cop.x - com.x);
                 self.stride.cop_z.push(cop.y - com.y);
                 self.stride.fx.push(f.x);

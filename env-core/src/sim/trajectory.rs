@@ -4,12 +4,13 @@
 
 use std::io::Write;
 
+use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::dynamics::{self, Evaluation, Plant, NM};
 use super::State;
 use crate::body::{Point, NQ};
-use crate::contact::Friction;
+use crate::contact::{centre_of_pressure, Friction};
 
 /// Recorded samples, one entry per sample in every channel.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -50,22 +51,19 @@ pub struct Trajectory {
     pub mtu_force: Vec<[f64; NM]>,
 }
 
+/// The recorder writes a foot's CoP whenever the foot carries any vertical load (N): the offline
+/// analysis applies its own contact threshold (docs/metrics.md §2.1, a fraction of body weight)
+/// and so must see every CoP that exists; NaN marks the samples without one.
+pub const COP_MIN_LOAD: f64 = 0.0;
+
 /// Per-foot GRF and CoP from the heel and ball forces (docs/model.md §2.2 item 5).
 fn foot_grf_cop(
-    heel: (nalgebra::Vector2<f64>, nalgebra::Vector2<f64>),
-    ball: (nalgebra::Vector2<f64>, nalgebra::Vector2<f64>),
+    (heel, heel_force): (Vector2<f64>, Vector2<f64>),
+    (ball, ball_force): (Vector2<f64>, Vector2<f64>),
 ) -> ([f64; 2], [f64; 2]) {
-    let (ph, fh) = heel;
-    let (pb, fb) = ball;
-    let f = fh + fb;
-    let fy = fh.y + fb.y;
-    let cop = if fy > 0.0 {
-        let r = fb.y / fy;
-        let c = ph + r * (pb - ph);
-        [c.x, c.y]
-    } else {
-        [f64::NAN, f64::NAN]
-    };
+    let f = heel_force + ball_force;
+    let cop = centre_of_pressure(heel, heel_force, ball, ball_force, COP_MIN_LOAD)
+        .map_or([f64::NAN, f64::NAN], |c| [c.x, c.y]);
     ([f.x, f.y], cop)
 }
 
