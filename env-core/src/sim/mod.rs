@@ -217,6 +217,98 @@ pub enum Joint {
     Hip,
 }
 
+/// A point of the body that must not touch the ground (docs/model.md §3.3), named as in the
+/// fall reason's JSON and text.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NonFootPoint {
+    /// The left knee.
+    KneeLeft,
+    /// The right knee.
+    KneeRight,
+    /// The hip.
+    Hip,
+}
+
+impl NonFootPoint {
+    /// Every point, in the order the fall check tests them.
+    pub const ALL: [NonFootPoint; 3] = [Self::KneeLeft, Self::KneeRight, Self::Hip];
+
+    /// The body point it is.
+    pub fn point(self) -> Point {
+        match self {
+            Self::KneeLeft => Point::KneeL,
+            Self::KneeRight => Point::KneeR,
+            Self::Hip => Point::Hip,
+        }
+    }
+
+    /// `knee_left`, `knee_right` or `hip`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::KneeLeft => "knee_left",
+            Self::KneeRight => "knee_right",
+            Self::Hip => "hip",
+        }
+    }
+}
+
+impl std::fmt::Display for NonFootPoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How a run diverged. Serialised as its text (`"mass matrix not positive definite"`,
+/// `"state component 7 became NaN"`), which the CLI JSON and the bridge's `fall` text carry.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
+pub enum Divergence {
+    /// The mass matrix (or the implicit operator built on it) lost positive definiteness.
+    NotPositiveDefinite,
+    /// A component of the state vector became NaN or infinite.
+    NonFinite {
+        /// Its index in `[q, q̇, A, l_ce]`.
+        component: usize,
+        /// The value it took.
+        value: f64,
+    },
+}
+
+const NOT_POSITIVE_DEFINITE: &str = "mass matrix not positive definite";
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotPositiveDefinite => f.write_str(NOT_POSITIVE_DEFINITE),
+            Self::NonFinite { component, value } => {
+                write!(f, "state component {component} became {value}")
+            }
+        }
+    }
+}
+
+impl From<Divergence> for String {
+    fn from(d: Divergence) -> Self {
+        d.to_string()
+    }
+}
+
+impl TryFrom<String> for Divergence {
+    type Error = String;
+    /// The text [`Divergence`]'s `Display` writes, read back.
+    fn try_from(text: String) -> Result<Self, Self::Error> {
+        if text == NOT_POSITIVE_DEFINITE {
+            return Ok(Self::NotPositiveDefinite);
+        }
+        text.strip_prefix("state component ")
+            .and_then(|rest| rest.split_once(" became "))
+            .and_then(|(i, v)| Some((i.parse().ok()?, v.parse().ok()?)))
+            .map(|(component, value)| Self::NonFinite { component, value })
+            .ok_or_else(|| format!("{text:?} is not a divergence"))
+    }
+}
+
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
@@ -237,14 +329,14 @@ pub enum FallReason {
     },
     /// A knee or the hip touched the ground.
     NonFootContact {
-        /// `knee_left`, `knee_right` or `hip`.
-        point: String,
+        /// Which.
+        point: NonFootPoint,
     },
     /// The state became non-finite or the mass matrix lost positive definiteness; the last
     /// finite state is kept.
     Diverged {
         /// What failed.
-        what: String,
+        what: Divergence,
     },
 }
 
@@ -252,7 +344,7 @@ impl FallReason {
     /// The mass matrix (or the implicit operator built on it) lost positive definiteness.
     fn not_positive_definite() -> Self {
         FallReason::Diverged {
-            what: "mass matrix not positive definite".into(),
+            what: Divergence::NotPositiveDefinite,
         }
     }
 }
@@ -557,9 +649,12 @@ impl Walker {
         };
         let next = integrator::integrate(&self.plant, self.options.scheme, h, &x, &ev, &mut inputs)
             .ok_or_else(FallReason::not_positive_definite)?;
-        if let Some(i) = next.iter().position(|v| !v.is_finite()) {
+        if let Some(component) = next.iter().position(|v| !v.is_finite()) {
             return Err(FallReason::Diverged {
-                what: format!("state component {i} became {}", next[i]),
+                what: Divergence::NonFinite {
+                    component,
+                    value: next[component],
+                },
             });
         }
         self.state.x = next;
@@ -595,13 +690,9 @@ impl Walker {
         let hip = kin.pos(Point::Hip);
         let above = |p: Vector2<f64>| p.y - ground.height(p.x);
         if f.non_foot_contact {
-            for (name, p) in [
-                ("knee_left", Point::KneeL),
-                ("knee_right", Point::KneeR),
-                ("hip", Point::Hip),
-            ] {
-                if above(kin.pos(p)) <= 0.0 {
-                    return Err(FallReason::NonFootContact { point: name.into() });
+            for point in NonFootPoint::ALL {
+                if above(kin.pos(point.point())) <= 0.0 {
+                    return Err(FallReason::NonFootContact { point });
                 }
             }
         }
@@ -743,21 +834,21 @@ mod tests {
             ),
             (
                 FallReason::NonFootContact {
-                    point: "knee_left".into(),
+                    point: NonFootPoint::KneeLeft,
                 },
                 r#"{"kind":"non_foot_contact","point":"knee_left"}"#,
                 "knee_left touched the ground",
             ),
             (
                 FallReason::NonFootContact {
-                    point: "knee_right".into(),
+                    point: NonFootPoint::KneeRight,
                 },
                 r#"{"kind":"non_foot_contact","point":"knee_right"}"#,
                 "knee_right touched the ground",
             ),
             (
                 FallReason::NonFootContact {
-                    point: "hip".into(),
+                    point: NonFootPoint::Hip,
                 },
                 r#"{"kind":"non_foot_contact","point":"hip"}"#,
                 "hip touched the ground",
@@ -769,14 +860,20 @@ mod tests {
             ),
             (
                 FallReason::Diverged {
-                    what: format!("state component {} became {}", 7, f64::NAN),
+                    what: Divergence::NonFinite {
+                        component: 7,
+                        value: f64::NAN,
+                    },
                 },
                 r#"{"kind":"diverged","what":"state component 7 became NaN"}"#,
                 "diverged: state component 7 became NaN",
             ),
             (
                 FallReason::Diverged {
-                    what: format!("state component {} became {}", 12, f64::NEG_INFINITY),
+                    what: Divergence::NonFinite {
+                        component: 12,
+                        value: f64::NEG_INFINITY,
+                    },
                 },
                 r#"{"kind":"diverged","what":"state component 12 became -inf"}"#,
                 "diverged: state component 12 became -inf",
@@ -788,5 +885,9 @@ mod tests {
             let back: FallReason = serde_json::from_str(json).unwrap();
             assert_eq!(serde_json::to_string(&back).unwrap(), json);
         }
+        let bad = r#"{"kind":"diverged","what":"state component x became 1"}"#;
+        assert!(serde_json::from_str::<FallReason>(bad).is_err());
+        let bad = r#"{"kind":"non_foot_contact","point":"elbow"}"#;
+        assert!(serde_json::from_str::<FallReason>(bad).is_err());
     }
 }
