@@ -342,6 +342,38 @@ fn same_step_autoreset_keeps_the_final_observation() {
     assert!(matches!(d.step(&a[..14]), Err(SpecError::Protocol(_))));
 }
 
+/// A row of `final_obs` shows an ending of this very step or is zero: never an older ending
+/// of an env that is walking on (the bridge's replies and the Python vector env rely on it).
+#[test]
+fn final_obs_rows_of_envs_that_did_not_end_are_zero() {
+    let v = spec(|s| s.action_mode = ActionMode::Stimulation);
+    let mut b = BatchEnv::new(v, 2, AutoresetMode::SameStep, Some(1)).unwrap();
+    b.reset(Some(0)).unwrap();
+    let o = b.obs_dim();
+    assert!(b.buffers.final_obs.iter().all(|&x| x == 0.0));
+    // Env 0 gets no stimulation, env 1 a constant 0.3: both collapse, at different steps.
+    let actions: Vec<f32> = (0..28).map(|i| if i < 14 { 0.0 } else { 0.3 }).collect();
+    let mut alone = 0;
+    for t in 0..300 {
+        b.step(&actions).unwrap();
+        let bu = &b.buffers;
+        for (i, row) in bu.final_obs.chunks(o).enumerate() {
+            if bu.has_final[i] {
+                assert!(row.iter().any(|&x| x != 0.0), "row {i} at step {t}");
+            } else {
+                assert!(row.iter().all(|&x| x == 0.0), "stale row {i} at step {t}");
+            }
+        }
+        alone += usize::from(bu.has_final[0] != bu.has_final[1]);
+    }
+    assert!(alone >= 2, "the envs never ended apart ({alone})");
+    b.reset(Some(0)).unwrap();
+    assert!(
+        b.buffers.final_obs.iter().all(|&x| x == 0.0),
+        "a reset ends nothing"
+    );
+}
+
 #[test]
 fn batch_rejects_bad_shapes_and_values_before_moving() {
     let v = spec(|_| {});

@@ -641,18 +641,9 @@ fn step_session(shared: &Shared, id: u64, msg: &Message) -> Result<Message, Fail
             Data::F64(b.gait.clone()),
         );
     if b.has_final.iter().any(|&h| h) {
-        // The batch keeps the final observation of an env's last ending in its row until the
-        // env ends again; the reply's rows of envs that did not end in this step are zero.
-        let mut final_obs = b.final_obs.clone();
-        for (row, _) in final_obs
-            .chunks_mut(o.max(1))
-            .zip(&b.has_final)
-            .filter(|(_, &h)| !h)
-        {
-            row.fill(0.0);
-        }
+        // The rows of envs that did not end in this step are zero (BatchBuffers::final_obs).
         m.push("has_final", vec![n32], bools(&b.has_final));
-        m.push("final_obs", vec![n32, o32], Data::F32(final_obs));
+        m.push("final_obs", vec![n32, o32], Data::F32(b.final_obs.clone()));
     }
     Ok(m)
 }

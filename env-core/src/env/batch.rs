@@ -62,8 +62,8 @@ pub struct BatchBuffers {
     pub reason: Vec<u8>,
     /// Unweighted reward terms `[N, T]` ([`RewardTerm`] order).
     pub terms: Vec<f64>,
-    /// Same-step mode: the last observation of the episode that ended `[N, O]` (valid where
-    /// `has_final`).
+    /// Same-step mode: the last observation of the episode that ended `[N, O]` where
+    /// `has_final`; the rows of the other envs are zero (a row never shows an older ending).
     pub final_obs: Vec<f32>,
     /// `[N]`: `final_obs` is valid (same-step mode, the env ended and was reset).
     pub has_final: Vec<bool>,
@@ -354,10 +354,17 @@ impl BatchEnv {
         Ok(())
     }
 
-    /// Copy the per-env scratch into the SoA buffers.
+    /// Copy the per-env scratch into the SoA buffers, and zero the `final_obs` rows of the envs
+    /// that did not end in this call (the rule `final_obs` documents, kept here only).
     fn scatter(&mut self) {
         let b = &mut self.buffers;
         let t = RewardTerm::COUNT;
+        let o = self.obs_dim.max(1);
+        for (row, out) in b.final_obs.chunks_mut(o).zip(&self.outs) {
+            if !out.has_final {
+                row.fill(0.0);
+            }
+        }
         for (i, out) in self.outs.iter().enumerate() {
             let s = &out.outcome;
             b.reward[i] = s.reward;
