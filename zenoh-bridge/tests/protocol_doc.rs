@@ -10,6 +10,8 @@
 //! The server listens on a free loopback port with scouting off (`server::spawn`); the client
 //! connects to it explicitly.
 
+mod common;
+
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::time::{Duration, Instant};
 
@@ -21,6 +23,8 @@ use vpp_bridge::server::{spawn, ServerOptions};
 use zenoh::qos::CongestionControl;
 use zenoh::query::ConsolidationMode;
 use zenoh::{Session, Wait};
+
+use common::free_port;
 
 const DOC: &str = include_str!("../PROTOCOL.md");
 const NS: &str = "protodoc";
@@ -387,13 +391,6 @@ impl Checker {
 }
 
 // ---- talking to the server -----------------------------------------------------------------
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("a free port")
-        .port()
-}
 
 /// One query, its one reply: an ordinary reply (never a Zenoh error reply), decoded.
 fn query(session: &Session, key: &str, msg: &Message) -> Message {

@@ -1,8 +1,13 @@
-//! The Rust clients against real `vpp-bridge serve` processes on loopback (explicit ports,
-//! scouting off): a CMA-ES run farmed out to two servers writes the files of a local run, a
+//! The Rust clients against real `vpp-bridge serve` processes on loopback (free ports, scouting
+//! off): a CMA-ES run farmed out to two servers writes the files of a local run, a
 //! server killed mid-generation loses its share to the other, a remote batch steps like a
 //! local `BatchEnv` over the step queryable and the step stream, the step stream answers bad
 //! messages with error replies, and a killed server is an error at once.
+//!
+//! Nothing here asserts a wall time: a test that waits for an event (an error, a reply) waits
+//! for it with a generous bound (`common::await_event`) and fails when it does not come.
+
+mod common;
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -21,6 +26,15 @@ use vpp_bridge::farm::{RemoteEvaluator, Servers};
 use vpp_bridge::keys::ServerKeys;
 use zenoh::qos::CongestionControl;
 use zenoh::{Session, Wait};
+
+use common::{await_event, free_port, free_ports};
+
+/// Longest wait for an event that should come at once (an error, not a timeout): far above any
+/// machine's normal delay, far below [`PATIENT`].
+const EVENT_BOUND: Duration = Duration::from_secs(60);
+/// A client timeout the tests never wait out: an error that arrives is the client noticing the
+/// event, not its timeout expiring.
+const PATIENT: Duration = Duration::from_secs(3600);
 
 /// A `vpp-bridge serve` child, killed when dropped.
 struct Serve(Child);
@@ -89,8 +103,11 @@ fn checkpoint_without_wall(dir: &Path) -> serde_json::Value {
 
 #[test]
 fn a_run_farmed_out_to_two_servers_writes_the_files_of_a_local_run() {
-    let started = Instant::now();
-    let (_a, _b) = (serve("farm", "s0", 17561, 1), serve("farm", "s1", 17562, 1));
+    let ports = free_ports::<2>();
+    let (_a, _b) = (
+        serve("farm", "s0", ports[0], 1),
+        serve("farm", "s1", ports[1], 1),
+    );
     let tmp = std::env::temp_dir().join(format!("vpp-farm-{}", std::process::id()));
     let (local, remote) = (tmp.join("local"), tmp.join("remote"));
     let _ = std::fs::remove_dir_all(&tmp);
@@ -98,7 +115,7 @@ fn a_run_farmed_out_to_two_servers_writes_the_files_of_a_local_run() {
     let mut quiet = |_: &env_core::optimize::run::GenerationReport| {};
     let summary = run(&config, &local, &mut quiet).expect("local run");
 
-    let session = client(&[17561, 17562]);
+    let session = client(&ports);
     let mut farm = RemoteEvaluator::new(
         &session,
         "farm",
@@ -127,7 +144,6 @@ fn a_run_farmed_out_to_two_servers_writes_the_files_of_a_local_run() {
         checkpoint_without_wall(&local)
     );
     let _ = std::fs::remove_dir_all(&tmp);
-    assert!(started.elapsed() < Duration::from_secs(120));
 }
 
 /// Four candidates around the default gait.
@@ -168,9 +184,10 @@ fn a_server_killed_mid_generation_loses_its_share_to_the_other() {
         sim: &config.sim,
         objective: &config.objective,
     };
-    let a = serve("kill", "s0", 17563, 1);
-    let mut b = serve("kill", "s1", 17564, 1);
-    let session = client(&[17563, 17564]);
+    let ports = free_ports::<2>();
+    let a = serve("kill", "s0", ports[0], 1);
+    let mut b = serve("kill", "s1", ports[1], 1);
+    let session = client(&ports);
     discover(&session, "kill", 2, Duration::from_secs(10)).expect("both servers up");
     let mut farm = RemoteEvaluator::new(
         &session,
@@ -206,28 +223,34 @@ fn a_server_killed_mid_generation_loses_its_share_to_the_other() {
 
 #[test]
 fn an_eval_without_servers_is_an_error_not_a_hang() {
-    let session = client(&[17565]);
+    let session = client(&[free_port()]);
+    // With an hour's timeout, only noticing that no server is there ends the wait in time.
     let mut farm = RemoteEvaluator::new(
         &session,
         "nobody",
         Servers::Named(vec!["ghost".into()]),
-        Duration::from_secs(5),
+        PATIENT,
     );
-    let config = short_run();
-    let models = candidates();
-    let batch = CandidateBatch {
-        base: &config.base,
-        models: &models[..1],
-        sim: &config.sim,
-        objective: &config.objective,
-    };
-    let t = Instant::now();
-    let err = farm.evaluate(&batch).unwrap_err().to_string();
+    let result = await_event(
+        "the error of an eval without servers",
+        EVENT_BOUND,
+        move || {
+            let config = short_run();
+            let models = candidates();
+            let batch = CandidateBatch {
+                base: &config.base,
+                models: &models[..1],
+                sim: &config.sim,
+                objective: &config.objective,
+            };
+            farm.evaluate(&batch).map(|_| ())
+        },
+    );
+    let err = result.unwrap_err().to_string();
     assert!(
         err.contains("ghost") && err.contains("no server left"),
         "{err}"
     );
-    assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
 }
 
 /// Server `s0` of `namespace` with `envs` walkers per session on `port`, up and discovered,
@@ -248,7 +271,7 @@ fn one_server(
 #[test]
 fn a_remote_batch_steps_like_a_local_one_over_both_step_paths() {
     let envs = 4;
-    let (_s, _session, server) = one_server("env", 17566, envs, Duration::from_secs(10));
+    let (_s, _session, server) = one_server("env", free_port(), envs, Duration::from_secs(10));
     let mut remotes = [StepPath::Query, StepPath::Stream, StepPath::Auto]
         .map(|path| RemoteBatchEnv::connect_with(server.clone(), path).expect("info"));
     let mut local = BatchEnv::new(
@@ -330,7 +353,7 @@ fn error_code(m: &Message) -> Option<ErrorCode> {
 #[test]
 fn the_step_stream_answers_bad_messages_with_errors_and_keeps_serving() {
     let envs = 2;
-    let (_s, session, server) = one_server("bad", 17567, envs, Duration::from_secs(10));
+    let (_s, session, server) = one_server("bad", free_port(), envs, Duration::from_secs(10));
     let keys = server.keys.clone();
     let mut env = RemoteBatchEnv::connect_with(server, StepPath::Stream).expect("stream");
     env.reset(AutoresetMode::NextStep, Some(1)).expect("reset");
@@ -412,15 +435,19 @@ fn the_step_stream_answers_bad_messages_with_errors_and_keeps_serving() {
 
 #[test]
 fn a_server_killed_mid_stream_is_an_error_at_once_not_a_hang() {
-    let (mut s, _session, server) = one_server("gone", 17568, 2, Duration::from_secs(30));
+    // With an hour's request timeout, only noticing the server's end ends the wait in time.
+    let (mut s, _session, server) = one_server("gone", free_port(), 2, PATIENT);
     let mut env = RemoteBatchEnv::connect_with(server, StepPath::Stream).expect("stream");
     env.reset(AutoresetMode::NextStep, Some(1)).expect("reset");
     let actions = vec![0.0; env.num_envs() * env.act_dim()];
     env.step(&actions).expect("a step");
     let _ = s.0.kill();
     let _ = s.0.wait();
-    let t = Instant::now();
-    let err = env.step(&actions).expect_err("the server is gone");
+    let result = await_event(
+        "the error of a step to a killed server",
+        EVENT_BOUND,
+        move || env.step(&actions).map(|_| ()),
+    );
+    let err = result.expect_err("the server is gone");
     assert!(matches!(err, ClientError::Gone { .. }), "{err}");
-    assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
 }
