@@ -7,10 +7,11 @@
 //!
 //! The layers, each importing only from those below it (`tests/test_layers.py` checks that no
 //! module imports one that imports it back; ARCHITECTURE.md draws the picture):
-//! [`params`], [`error`] <- [`body`], [`contact`], [`muscle`], [`reflex`], and the pure
-//! [`metrics`] (slices → numbers) <- [`sim`] (the walker and its summary) <- [`analysis`]
-//! (recorded walks → metrics; walks run for a protocol) <- [`env`] (the RL environment),
-//! [`optimize`].
+//! [`error`] <- [`params`] <- [`body`], [`contact`], [`muscle`], [`reflex`]; the pure
+//! [`metrics`] (slices → numbers) import nothing of the crate. [`sim`] (the walker and its
+//! summary) builds on all of them; [`analysis`] (recorded walks → metrics, walks run for a
+//! protocol) on `sim`; [`optimize`] on `analysis`; [`env`](mod@env) (the RL environment) on `sim` and
+//! `metrics`.
 
 pub mod analysis;
 pub mod body;

@@ -9,7 +9,7 @@
 //! |---|---|---|
 //! | [`gait`] | a recorded [`Trajectory`](crate::sim::Trajectory) + model → gait events, IP/R², collision fraction, margin of stability, spatiotemporal measures per stride and over the steady window | §1–§4, §8 |
 //! | [`observer`] | model + options + callbacks → a walk reporting each stride's metrics as it completes | — |
-//! | [`stepdown`] | model + options → one walk per drop height, the largest height recovered | §6 |
+//! | [`stepdown`](mod@stepdown) | model + options → one walk per drop height, the largest height recovered | §6 |
 
 pub mod gait;
 pub mod observer;
