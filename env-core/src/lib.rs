@@ -10,8 +10,8 @@
 //! [`error`] <- [`params`] <- [`body`], [`contact`], [`muscle`], [`reflex`]; the pure
 //! [`metrics`] (slices → numbers) import nothing of the crate. [`sim`] (the walker and its
 //! summary) builds on all of them; [`analysis`] (recorded walks → metrics, walks run for a
-//! protocol) on `sim`; [`optimize`] on `analysis`; [`env`](mod@env) (the RL environment) on `sim` and
-//! `metrics`.
+//! protocol) on `sim`; [`optimize`] on `analysis`; [`env`](mod@env) (the RL environment) on
+//! `sim` and `metrics`.
 
 pub mod analysis;
 pub mod body;
