@@ -123,7 +123,8 @@ proptest! {
                     (floor - 1e-15..=1.0 + 1e-15).contains(&act[m]),
                     "sample {k}, muscle {m}: activation {}", act[m]
                 );
-                prop_assert!(force[m].is_finite() && force[m] >= 0.0, "sample {k}: force {}", force[m]);
+                let f = force[m];
+                prop_assert!(f.is_finite() && f >= 0.0, "sample {k}, muscle {m}: force {f}");
             }
         }
     }

@@ -21,8 +21,8 @@
 //!
 //! The layout is written once, as the table `BASE` (+ `DELAYED`) of this file: each block's
 //! length, its row of the table above, its component names, its bounds and how its values are
-//! read. [`obs_names`], [`bounds`] and [`write`](fn@write) walk that table, so they cannot disagree, and a
-//! test checks the table above against it.
+//! read. [`obs_names`], [`bounds`] and [`write`](fn@write) walk that table, so they cannot
+//! disagree, and a test checks the table above against it.
 //!
 //! Bounds ([`bounds`], the Gymnasium observation space): where the physics or the fall criteria
 //! bound a value it gets that bound; contact flags, stance and activations lie in [0, 1]
