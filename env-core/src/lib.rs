@@ -5,9 +5,15 @@
 //! (`py-gym`) and the network bridge (`zenoh-bridge`) are layers above this crate; it knows
 //! nothing of either.
 //!
-//! The layers: [`params`] (immutable) <- `body`, `contact`,
-//! `muscle`, `reflex` <- `sim` <- `metrics`, `env` (the RL environment), `optimize`.
+//! The layers, each importing only from those below it (`tests/test_layers.py` checks that no
+//! module imports one that imports it back; ARCHITECTURE.md draws the picture):
+//! [`error`] <- [`params`] <- [`body`], [`contact`], [`muscle`], [`reflex`]; the pure
+//! [`metrics`] (slices → numbers) import nothing of the crate. [`sim`] (the walker and its
+//! summary) builds on all of them; [`analysis`] (recorded walks → metrics, walks run for a
+//! protocol) on `sim`; [`optimize`] on `analysis`; [`env`](mod@env) (the RL environment) on
+//! `sim` and `metrics`.
 
+pub mod analysis;
 pub mod body;
 pub mod contact;
 pub mod env;

@@ -4,6 +4,12 @@
 //! (touchdown, stick/slide) → one dynamics evaluation → sensors → reflex controller (stimulations
 //! held over the step) → integration → divergence check. Discrete states change only here,
 //! between steps, never inside the stages of a Runge-Kutta step.
+//!
+//! **Model, input, state.** A walker's [`Model`] and [`SimOptions`] are fixed when it is built.
+//! The reflex parameters the controller applies are an input ([`Walker::set_reflex`]), which
+//! starts as the model's and leaves the model alone. Everything a run changes is its
+//! [`State`], down to the record of events and samples, so [`Walker::state`] and
+//! [`Walker::set_state`] save and restore a run exactly.
 
 pub mod dynamics;
 pub mod integrator;
@@ -211,6 +217,98 @@ pub enum Joint {
     Hip,
 }
 
+/// A point of the body that must not touch the ground (docs/model.md §3.3), named as in the
+/// fall reason's JSON and text.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NonFootPoint {
+    /// The left knee.
+    KneeLeft,
+    /// The right knee.
+    KneeRight,
+    /// The hip.
+    Hip,
+}
+
+impl NonFootPoint {
+    /// Every point, in the order the fall check tests them.
+    pub const ALL: [NonFootPoint; 3] = [Self::KneeLeft, Self::KneeRight, Self::Hip];
+
+    /// The body point it is.
+    pub fn point(self) -> Point {
+        match self {
+            Self::KneeLeft => Point::KneeL,
+            Self::KneeRight => Point::KneeR,
+            Self::Hip => Point::Hip,
+        }
+    }
+
+    /// `knee_left`, `knee_right` or `hip`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::KneeLeft => "knee_left",
+            Self::KneeRight => "knee_right",
+            Self::Hip => "hip",
+        }
+    }
+}
+
+impl std::fmt::Display for NonFootPoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How a run diverged. Serialised as its text (`"mass matrix not positive definite"`,
+/// `"state component 7 became NaN"`), which the CLI JSON and the bridge's `fall` text carry.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
+pub enum Divergence {
+    /// The mass matrix (or the implicit operator built on it) lost positive definiteness.
+    NotPositiveDefinite,
+    /// A component of the state vector became NaN or infinite.
+    NonFinite {
+        /// Its index in `[q, q̇, A, l_ce]`.
+        component: usize,
+        /// The value it took.
+        value: f64,
+    },
+}
+
+const NOT_POSITIVE_DEFINITE: &str = "mass matrix not positive definite";
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotPositiveDefinite => f.write_str(NOT_POSITIVE_DEFINITE),
+            Self::NonFinite { component, value } => {
+                write!(f, "state component {component} became {value}")
+            }
+        }
+    }
+}
+
+impl From<Divergence> for String {
+    fn from(d: Divergence) -> Self {
+        d.to_string()
+    }
+}
+
+impl TryFrom<String> for Divergence {
+    type Error = String;
+    /// The text [`Divergence`]'s `Display` writes, read back.
+    fn try_from(text: String) -> Result<Self, Self::Error> {
+        if text == NOT_POSITIVE_DEFINITE {
+            return Ok(Self::NotPositiveDefinite);
+        }
+        text.strip_prefix("state component ")
+            .and_then(|rest| rest.split_once(" became "))
+            .and_then(|(i, v)| Some((i.parse().ok()?, v.parse().ok()?)))
+            .map(|(component, value)| Self::NonFinite { component, value })
+            .ok_or_else(|| format!("{text:?} is not a divergence"))
+    }
+}
+
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
@@ -231,14 +329,14 @@ pub enum FallReason {
     },
     /// A knee or the hip touched the ground.
     NonFootContact {
-        /// `knee_left`, `knee_right` or `hip`.
-        point: String,
+        /// Which.
+        point: NonFootPoint,
     },
     /// The state became non-finite or the mass matrix lost positive definiteness; the last
     /// finite state is kept.
     Diverged {
         /// What failed.
-        what: String,
+        what: Divergence,
     },
 }
 
@@ -246,7 +344,7 @@ impl FallReason {
     /// The mass matrix (or the implicit operator built on it) lost positive definiteness.
     fn not_positive_definite() -> Self {
         FallReason::Diverged {
-            what: "mass matrix not positive definite".into(),
+            what: Divergence::NotPositiveDefinite,
         }
     }
 }
@@ -275,9 +373,11 @@ pub enum Status {
     Stopped(FallReason),
 }
 
-/// A leg touchdown or lift-off (leg contact = heel or ball on the ground).
+/// A leg touchdown or lift-off: the leg's contact flag (heel or ball on the ground, exact to one
+/// integration step) changed. Not to be confused with [`crate::metrics::GaitEvent`], a
+/// touchdown or lift-off found by a threshold on the vertical ground reaction force.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GaitEvent {
+pub struct LegContactEvent {
     /// Time (s).
     pub time: f64,
     /// Leg.
@@ -297,7 +397,9 @@ pub struct GaitEvent {
     pub com_vx: f64,
 }
 
-/// Mutable state of a walker (continuous, discrete, controller memory).
+/// Everything a run changes: continuous and discrete state, controller memory, the walker's
+/// status and what it has recorded. A clone taken with [`Walker::state`] and given back with
+/// [`Walker::set_state`] continues the run bit for bit.
 #[derive(Clone, Debug)]
 pub struct State {
     /// Simulated time (s).
@@ -314,6 +416,24 @@ pub struct State {
     pub stimulation: [f64; NM],
     /// Current ground profile.
     pub ground: Ground,
+    /// Leg contact flags at the last discrete update, left then right: a touchdown or lift-off
+    /// is a change of these.
+    pub leg_contact: [bool; 2],
+    /// Running, or stopped with the reason.
+    pub status: Status,
+    /// What the run has recorded so far.
+    pub record: Record,
+}
+
+/// The record of a run: its leg contact events and its trajectory samples.
+#[derive(Clone, Debug, Default)]
+pub struct Record {
+    /// Leg touchdowns and lift-offs, in time order.
+    pub events: Vec<LegContactEvent>,
+    /// Samples every `SimOptions::record_interval` (empty without one).
+    pub trajectory: Trajectory,
+    /// Time of the next trajectory sample (s).
+    pub next_sample: f64,
 }
 
 /// Hook to change the stimulations the reflexes computed, before they are applied (used by the
@@ -325,14 +445,12 @@ pub type StimulationFn<'a> = dyn FnMut(&mut [f64; NM], &State) + 'a;
 /// The Geyer & Herr walker.
 #[derive(Clone, Debug)]
 pub struct Walker {
+    /// The model and its derived constants: fixed for the walker's life.
     plant: Plant,
     options: SimOptions,
+    /// The reflex controller's parameters: an input, initially the model's (see the module doc).
+    reflex: ReflexParams,
     state: State,
-    status: Status,
-    trajectory: Trajectory,
-    events: Vec<GaitEvent>,
-    leg_contact_prev: [bool; 2],
-    next_record: f64,
 }
 
 impl Walker {
@@ -375,54 +493,77 @@ impl Walker {
             ),
             stimulation: [m.controller.min_stimulation; NM],
             ground,
+            leg_contact: [false; 2],
+            status: Status::Running,
+            record: Record::default(),
         };
         Ok(Self {
+            reflex: m.reflex.clone(),
             plant,
             options,
             state,
-            status: Status::Running,
-            trajectory: Trajectory::default(),
-            events: Vec::new(),
-            leg_contact_prev: [false; 2],
-            next_record: 0.0,
         })
     }
 
-    /// The parameters.
+    /// The model the walker was built with (its `reflex` are the initial controller
+    /// parameters; [`Walker::reflex`] are the current ones).
     pub fn model(&self) -> &Model {
         &self.plant.model
+    }
+    /// The reflex parameters the controller applies now.
+    pub fn reflex(&self) -> &ReflexParams {
+        &self.reflex
     }
     /// The run options.
     pub fn options(&self) -> &SimOptions {
         &self.options
     }
-    /// The current state.
+    /// The current state (clone it to save the run; [`Walker::set_state`] restores it).
     pub fn state(&self) -> &State {
         &self.state
     }
+    /// Continue from `state`, a state of a walker with this model and these options (saved
+    /// with [`Walker::state`]): the walk from there is bit-identical to the one that followed
+    /// when it was saved, as long as the controller input ([`Walker::set_reflex`]) is the same.
+    ///
+    /// # Errors
+    /// [`ModelError::Options`] when the state's controller memory has other delay lines than
+    /// this walker's (a state of another integration step or controller); nothing changes then.
+    pub fn set_state(&mut self, state: State) -> Result<(), ModelError> {
+        if !state.reflex.same_structure(&self.state.reflex) {
+            return Err(ModelError::Options(
+                "the state's reflex delay lines differ from this walker's: it comes from a \
+                 walker with another step or controller"
+                    .into(),
+            ));
+        }
+        self.state = state;
+        Ok(())
+    }
     /// Running or stopped (with the reason).
     pub fn status(&self) -> &Status {
-        &self.status
+        &self.state.status
     }
     /// The recorded trajectory.
     pub fn trajectory(&self) -> &Trajectory {
-        &self.trajectory
+        &self.state.record.trajectory
     }
     /// Leg touchdowns and lift-offs so far.
-    pub fn events(&self) -> &[GaitEvent] {
-        &self.events
+    pub fn events(&self) -> &[LegContactEvent] {
+        &self.state.record.events
     }
     /// The derived model constants.
     pub fn plant(&self) -> &Plant {
         &self.plant
     }
 
-    /// Replace the reflex control values from now on (the RL `reflex` action mode changes them
-    /// between control intervals). Checked against [`ReflexParams::BOUNDS`]; on error nothing
-    /// changes. Nothing is derived from these values, so the plant stays valid.
+    /// Replace the reflex parameters the controller applies from now on (the RL `reflex`
+    /// action mode changes them between control intervals). They are the controller's input,
+    /// not part of the model: [`Walker::model`] keeps the values it was built with. Checked
+    /// against [`ReflexParams::BOUNDS`]; on error nothing changes.
     pub fn set_reflex(&mut self, reflex: ReflexParams) -> Result<(), ModelError> {
         reflex.validate()?;
-        self.plant.model.reflex = reflex;
+        self.reflex = reflex;
         Ok(())
     }
 
@@ -441,14 +582,14 @@ impl Walker {
             None => &mut no_hook,
         };
         for _ in 0..n {
-            if self.status != Status::Running {
+            if self.state.status != Status::Running {
                 break;
             }
             if let Err(reason) = self.step(has_hook.then_some(&mut *hook)) {
-                self.status = Status::Stopped(reason);
+                self.state.status = Status::Stopped(reason);
             }
         }
-        &self.status
+        &self.state.status
     }
 
     /// Run until `seconds` of simulated time or a fall; returns the gait summary.
@@ -475,7 +616,7 @@ impl Walker {
         let stim = self
             .state
             .reflex
-            .step(&self.plant.model.reflex, c, &self.plant.fmax, &sensors);
+            .step(&self.reflex, c, &self.plant.fmax, &sensors);
         let mut flat = [0.0; NM];
         flat[..7].copy_from_slice(&stim[0]);
         flat[7..].copy_from_slice(&stim[1]);
@@ -490,9 +631,15 @@ impl Walker {
             }
         }
         self.state.stimulation = flat;
-        if self.options.record_interval.is_some() && self.state.time >= self.next_record - 0.5 * h {
-            self.trajectory.record(&self.plant, &self.state, &ev);
-            self.next_record += self.options.record_interval.unwrap_or(f64::INFINITY);
+        if let Some(interval) = self.options.record_interval {
+            if self.state.time >= self.state.record.next_sample - 0.5 * h {
+                // A sample reads the state the trajectory belongs to: take the trajectory out
+                // while the sample is written (a move, no copy of the samples).
+                let mut trajectory = std::mem::take(&mut self.state.record.trajectory);
+                trajectory.record(&self.plant, &self.state, &ev);
+                self.state.record.trajectory = trajectory;
+                self.state.record.next_sample += interval;
+            }
         }
         let mut inputs = integrator::StepInputs {
             ground: &self.state.ground,
@@ -502,9 +649,12 @@ impl Walker {
         };
         let next = integrator::integrate(&self.plant, self.options.scheme, h, &x, &ev, &mut inputs)
             .ok_or_else(FallReason::not_positive_definite)?;
-        if let Some(i) = next.iter().position(|v| !v.is_finite()) {
+        if let Some(component) = next.iter().position(|v| !v.is_finite()) {
             return Err(FallReason::Diverged {
-                what: format!("state component {i} became {}", next[i]),
+                what: Divergence::NonFinite {
+                    component,
+                    value: next[component],
+                },
             });
         }
         self.state.x = next;
@@ -540,13 +690,9 @@ impl Walker {
         let hip = kin.pos(Point::Hip);
         let above = |p: Vector2<f64>| p.y - ground.height(p.x);
         if f.non_foot_contact {
-            for (name, p) in [
-                ("knee_left", Point::KneeL),
-                ("knee_right", Point::KneeR),
-                ("hip", Point::Hip),
-            ] {
-                if above(kin.pos(p)) <= 0.0 {
-                    return Err(FallReason::NonFootContact { point: name.into() });
+            for point in NonFootPoint::ALL {
+                if above(kin.pos(point.point())) <= 0.0 {
+                    return Err(FallReason::NonFootContact { point });
                 }
             }
         }
@@ -572,9 +718,9 @@ impl Walker {
         let now = self.leg_contacts();
         for leg in Leg::BOTH {
             let i = leg.index();
-            if now[i] != self.leg_contact_prev[i] {
+            if now[i] != self.state.leg_contact[i] {
                 let (com, com_vel) = self.plant.skeleton.com(kin);
-                self.events.push(GaitEvent {
+                self.state.record.events.push(LegContactEvent {
                     time: self.state.time,
                     leg,
                     touchdown: now[i],
@@ -587,7 +733,7 @@ impl Walker {
                 self.place_step_down(leg, now[i], kin);
             }
         }
-        self.leg_contact_prev = now;
+        self.state.leg_contact = now;
     }
 
     fn place_step_down(&mut self, leg: Leg, touchdown: bool, kin: &Kinematics) {
@@ -661,4 +807,87 @@ impl Walker {
 pub fn muscle_name(k: usize) -> String {
     let side = if k < 7 { "L" } else { "R" };
     format!("{side}_{}", Muscle::ALL[k % 7].name())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CLI JSON (`fall_reason`), the bridge's `fall` text and the stderr/table lines are
+    /// contracts: every variant's JSON and text are pinned, and the JSON reads back.
+    #[test]
+    fn fall_reasons_serialise_and_print_as_the_contract_says() {
+        let cases = [
+            (
+                FallReason::JointRange {
+                    leg: Leg::Right,
+                    joint: Joint::Knee,
+                    angle_deg: 39.5,
+                },
+                r#"{"kind":"joint_range","leg":"right","joint":"knee","angle_deg":39.5}"#,
+                "Right Knee out of range at 39.5 deg",
+            ),
+            (
+                FallReason::PelvisLow { height: 0.59 },
+                r#"{"kind":"pelvis_low","height":0.59}"#,
+                "hip 0.590 m above ground",
+            ),
+            (
+                FallReason::NonFootContact {
+                    point: NonFootPoint::KneeLeft,
+                },
+                r#"{"kind":"non_foot_contact","point":"knee_left"}"#,
+                "knee_left touched the ground",
+            ),
+            (
+                FallReason::NonFootContact {
+                    point: NonFootPoint::KneeRight,
+                },
+                r#"{"kind":"non_foot_contact","point":"knee_right"}"#,
+                "knee_right touched the ground",
+            ),
+            (
+                FallReason::NonFootContact {
+                    point: NonFootPoint::Hip,
+                },
+                r#"{"kind":"non_foot_contact","point":"hip"}"#,
+                "hip touched the ground",
+            ),
+            (
+                FallReason::not_positive_definite(),
+                r#"{"kind":"diverged","what":"mass matrix not positive definite"}"#,
+                "diverged: mass matrix not positive definite",
+            ),
+            (
+                FallReason::Diverged {
+                    what: Divergence::NonFinite {
+                        component: 7,
+                        value: f64::NAN,
+                    },
+                },
+                r#"{"kind":"diverged","what":"state component 7 became NaN"}"#,
+                "diverged: state component 7 became NaN",
+            ),
+            (
+                FallReason::Diverged {
+                    what: Divergence::NonFinite {
+                        component: 12,
+                        value: f64::NEG_INFINITY,
+                    },
+                },
+                r#"{"kind":"diverged","what":"state component 12 became -inf"}"#,
+                "diverged: state component 12 became -inf",
+            ),
+        ];
+        for (reason, json, text) in cases {
+            assert_eq!(serde_json::to_string(&reason).unwrap(), json);
+            assert_eq!(reason.to_string(), text);
+            let back: FallReason = serde_json::from_str(json).unwrap();
+            assert_eq!(serde_json::to_string(&back).unwrap(), json);
+        }
+        let bad = r#"{"kind":"diverged","what":"state component x became 1"}"#;
+        assert!(serde_json::from_str::<FallReason>(bad).is_err());
+        let bad = r#"{"kind":"non_foot_contact","point":"elbow"}"#;
+        assert!(serde_json::from_str::<FallReason>(bad).is_err());
+    }
 }
