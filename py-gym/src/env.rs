@@ -10,11 +10,11 @@
 //! in Python, and the single env, whose callers may keep every observation). Every other
 //! method returns fresh arrays.
 
+use env_core::analysis::body_weight;
 use env_core::env::{
     obs_names, AutoresetMode, BatchEnv, EndReason, EnvSpec, RewardTerm, ValidSpec, GAIT_STAT_NAMES,
     OBS_VERSION,
 };
-use env_core::metrics::body_weight;
 use numpy::{
     PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods, PyReadonlyArray2, PyUntypedArray,
     PyUntypedArrayMethods,

@@ -38,7 +38,7 @@ pub fn check_params_json(text: &str) -> PyResult<String> {
 #[pyfunction]
 #[pyo3(signature = (params_json = None))]
 pub fn body_weight(params_json: Option<&str>) -> PyResult<f64> {
-    guard(|| Ok(env_core::metrics::body_weight(&model_from(params_json)?)))
+    guard(|| Ok(env_core::analysis::body_weight(&model_from(params_json)?)))
 }
 
 /// Reflex parameter names (flat order) and their bounds.
