@@ -176,3 +176,59 @@ def test_bridge_help_and_bad_flag(vpp_bridge: Path) -> None:
     assert "serve" in run([vpp_bridge, "--help"]).stdout
     done = run([vpp_bridge, "serve", "--bogus"], check=False)
     assert done.returncode == 2 and "unexpected argument" in done.stderr
+
+
+def run_in_terminal(argv: list[str], timeout: float = 120) -> str:
+    """Runs a command with stderr and stdout on a pseudo-terminal; returns what it wrote."""
+    import os
+    import pty
+    import select
+    import subprocess as sp
+
+    import fcntl
+    import struct
+    import termios
+
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 200, 0, 0))  # 200 columns
+    proc = sp.Popen(argv, stdout=follower, stderr=follower, stdin=sp.DEVNULL, close_fds=True)
+    os.close(follower)
+    chunks = []
+    try:
+        while True:
+            ready, _, _ = select.select([leader], [], [], timeout)
+            if not ready:
+                proc.kill()
+                raise AssertionError(f"{argv} wrote nothing for {timeout} s")
+            try:
+                data = os.read(leader, 65536)
+            except OSError:  # the follower side closed: the process is done
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        os.close(leader)
+        proc.wait(timeout=30)
+    assert proc.returncode == 0, b"".join(chunks)[-2000:]
+    return b"".join(chunks).decode(errors="replace")
+
+
+def test_long_commands_draw_a_bar_on_a_terminal(vpp: Path, tmp_path: Path) -> None:
+    out = run_in_terminal([str(vpp), "optimize", "--task", "max_r2", "--generations", "2", "--seconds", "8",
+                           "--lambda", "2", "--out", str(tmp_path / "run")])
+    assert "[max_r2]" in out and "ETA" in out and "2/2" in out, out[-1500:]
+    assert "evals/s" in out and "best" in out
+    assert "gen    0" not in out  # the plain lines are for logs, not terminals
+    out = run_in_terminal([str(vpp), "stepdown", "--max-height", "0.01"])
+    assert "[stepdown]" in out and "1/1" in out and "ETA" in out
+
+
+def test_long_commands_write_plain_lines_to_a_log_and_nothing_when_quiet(vpp: Path, tmp_path: Path) -> None:
+    args = ["optimize", "--task", "max_r2", "--generations", "1", "--seconds", "8", "--lambda", "2"]
+    done = run([vpp, *args, "--out", tmp_path / "a"])
+    assert "[max_r2] gen    0" in done.stderr and "\x1b[" not in done.stderr, done.stderr
+    assert run([vpp, *args, "--out", tmp_path / "b", "--quiet"]).stderr == ""
+    done = run([vpp, "stepdown", "--max-height", "0.01"])
+    assert "[stepdown] step-down heights: 1/1" in done.stderr, done.stderr
+    assert run([vpp, "stepdown", "--max-height", "0.01", "--quiet"]).stderr == ""

@@ -1,7 +1,7 @@
 //! # vpp-cli: the VppWalker command line
 //!
 //! The `vpp` binary (`src/bin/vpp.rs`) and what it shares with `vpp-bridge`: the options of an
-//! optimisation run and its progress lines ([`optimize`]), and the Python subprocess that draws
+//! optimisation run ([`optimize`]), progress bars and lines ([`progress`]), and the Python subprocess that draws
 //! the figures of `vpp reproduce` ([`figures`]). Command-line parsing, printing and subprocesses
 //! live here so that the engine (`env-core`) stays a library that takes settings and returns
 //! data: it depends on no argument parser and starts no process.
@@ -10,3 +10,4 @@
 
 pub mod figures;
 pub mod optimize;
+pub mod progress;

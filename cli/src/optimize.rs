@@ -1,5 +1,5 @@
-//! The command-line face of an optimisation run: clap options → [`RunConfig`], the thread pool,
-//! progress lines and the final summary. Shared by `vpp optimize` and `vpp-bridge optimize`, so
+//! The command-line face of an optimisation run: clap options → [`RunConfig`], the thread pool
+//! and the final summary (progress: [`crate::progress`]). Shared by `vpp optimize` and `vpp-bridge optimize`, so
 //! both take the same options and build the same run from them (and so write the same files).
 
 use std::path::PathBuf;
@@ -8,7 +8,7 @@ use clap::ValueEnum;
 use env_core::analysis::DEFAULT_SKIP_SECONDS;
 use env_core::optimize::config::{RunConfig, DEFAULT_SIGMA0};
 use env_core::optimize::objective::Task;
-use env_core::optimize::run::{GenerationReport, RunSummary};
+use env_core::optimize::run::RunSummary;
 use env_core::optimize::OptimizeError;
 use env_core::Model;
 
@@ -153,33 +153,6 @@ pub fn with_threads<T: Send>(
         reason: "cannot start the thread pool",
     })?;
     pool.install(f)
-}
-
-/// Progress on stderr: one line per generation with the best cost and R².
-pub fn progress_line(task: &'static str, quiet: bool) -> impl FnMut(&GenerationReport) {
-    move |g: &GenerationReport| {
-        if quiet {
-            return;
-        }
-        let o = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
-        eprintln!(
-            "[{task}] gen {:>4}  evals {:>5}  sigma {:.4}  gen best {:.4} ({:?}, R² {})  best {:.4} (R² {}, v {})  fell/unsteady/steady {}/{}/{}  archived {}  {:.0} s",
-            g.generation,
-            g.evaluations,
-            g.sigma,
-            g.gen_best_cost,
-            g.gen_best_stage,
-            o(g.gen_best_r2),
-            g.best_cost,
-            o(g.best_r2),
-            o(g.best_speed_mps),
-            g.stages[0],
-            g.stages[1],
-            g.stages[2],
-            g.archived,
-            g.wall_seconds
-        );
-    }
 }
 
 /// Prints the end-of-run summary on stdout.

@@ -22,6 +22,7 @@ pub mod metrics;
 pub mod muscle;
 pub mod optimize;
 pub mod params;
+pub mod progress;
 pub mod reflex;
 pub mod sim;
 

@@ -11,8 +11,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use env_core::analysis::{
-    simulate_with_metrics, stepdown, AnalysisOptions, GaitMetrics, StepDownOptions, StepDownReport,
-    StrideMetrics, DEFAULT_SKIP_SECONDS,
+    simulate_with_metrics, stepdown_with, AnalysisOptions, GaitMetrics, StepDownOptions,
+    StepDownReport, StrideMetrics, DEFAULT_SKIP_SECONDS,
 };
 use env_core::body::Leg;
 use env_core::optimize::reproduce::{reproduce, Budget, ReproduceOptions, Summary};
@@ -21,7 +21,8 @@ use env_core::optimize::OptimizeError;
 use env_core::sim::{Scheme, StepDownAt, Terrain};
 use env_core::{GaitSummary, Model, ModelError, SimOptions, Walker};
 use vpp_cli::figures::draw_figures;
-use vpp_cli::optimize::{print_run, progress_line, with_threads, OptimizeArgs, RunArgs};
+use vpp_cli::optimize::{print_run, with_threads, OptimizeArgs, RunArgs};
+use vpp_cli::progress::Reporter;
 
 #[derive(Parser)]
 #[command(
@@ -163,6 +164,9 @@ struct StepdownArgs {
     /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
+    /// No progress bar or lines on stderr.
+    #[arg(long)]
+    quiet: bool,
     #[command(flatten)]
     integrator: IntegratorArgs,
 }
@@ -293,19 +297,27 @@ fn run_stepdown(args: &StepdownArgs) -> Result<StepDownReport, ModelError> {
         walk_on_s: args.walk_on,
         ..Default::default()
     };
-    stepdown(
+    let progress = Reporter::new("stepdown", args.quiet);
+    let report = stepdown_with(
         &load_model(&args.params)?,
         &args.integrator.options(),
         &options,
-    )
+        &progress,
+    );
+    progress.finish();
+    report
 }
 
 fn optimize(args: &OptimizeArgs) -> Result<RunSummary, OptimizeError> {
     let config = args.config()?;
-    let mut progress = progress_line(config.objective.task.name(), args.common.quiet);
-    with_threads(args.common.threads, || {
-        run(&config, &args.out, &mut progress)
-    })
+    let task = config.objective.task.name();
+    let progress = Reporter::new(task, args.common.quiet);
+    progress.start_run(&format!("{task} generations"), config.generations as u64, 0);
+    let summary = with_threads(args.common.threads, || {
+        run(&config, &args.out, &mut &progress)
+    });
+    progress.finish();
+    summary
 }
 
 fn reproduce_study(args: &ReproduceArgs) -> Result<Summary, OptimizeError> {
@@ -319,10 +331,12 @@ fn reproduce_study(args: &ReproduceArgs) -> Result<Summary, OptimizeError> {
         },
         ..Default::default()
     };
-    let mut progress = progress_line("reproduce", args.common.quiet);
-    with_threads(args.common.threads, || {
-        reproduce(&args.out, &options, &mut progress)
-    })
+    let progress = Reporter::new("reproduce", args.common.quiet);
+    let summary = with_threads(args.common.threads, || {
+        reproduce(&args.out, &options, &mut &progress, &progress)
+    });
+    progress.finish();
+    summary
 }
 
 fn print_summary(s: &Summary) {

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::body::Leg;
 use crate::error::ModelError;
+use crate::progress::{Progress, Silent};
 use crate::sim::{FallReason, StepDownAt, Terrain};
 use crate::{Model, SimOptions, Status, Walker};
 
@@ -119,13 +120,28 @@ pub fn stepdown(
     sim: &SimOptions,
     options: &StepDownOptions,
 ) -> Result<StepDownReport, ModelError> {
+    stepdown_with(model, sim, options, &Silent)
+}
+
+/// [`stepdown`], reporting each finished height to `progress` (phase "step-down heights").
+pub fn stepdown_with(
+    model: &Model,
+    sim: &SimOptions,
+    options: &StepDownOptions,
+    progress: &dyn Progress,
+) -> Result<StepDownReport, ModelError> {
     let started = std::time::Instant::now();
     let heights = options.heights()?;
     // Build one walker up front so bad parameters fail once, not per thread.
     Walker::new(model.clone(), sim.clone())?;
+    progress.phase("step-down heights", heights.len() as u64);
     let trials = heights
         .par_iter()
-        .map(|&h| trial(model, sim, options, h))
+        .map(|&h| {
+            let t = trial(model, sim, options, h);
+            progress.advance(1);
+            t
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let first_failure = trials.iter().position(|t| !t.recovered);
     let max_recovered = match first_failure {

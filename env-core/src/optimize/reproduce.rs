@@ -23,7 +23,8 @@ use super::config::RunConfig;
 use super::objective::{simulate_outcome, EpisodeMetrics, ObjectiveOptions, Task};
 use super::run::{run, GenerationObserver, RunSummary};
 use super::OptimizeError;
-use crate::analysis::{stepdown, StepDownOptions};
+use crate::analysis::{stepdown, stepdown_with, StepDownOptions};
+use crate::progress::Progress;
 use crate::{Model, SimOptions};
 
 /// How much time to spend.
@@ -163,7 +164,9 @@ pub struct Summary {
 }
 
 /// Reproduces the study into `dir`: `dir/non_ip/` and `dir/ip/` (run directories, see
-/// [`run`]) and `dir/summary.json`. `observer` sees the generations of both runs.
+/// [`run`]) and `dir/summary.json`. `observer` sees the generations of both runs; `progress` the
+/// other phases (the default gait's step-down heights, the runs' announcements, the step-down
+/// of the table's and Fig. 4's gaits).
 ///
 /// # Errors
 /// Run, file and simulation errors.
@@ -171,6 +174,7 @@ pub fn reproduce(
     dir: &Path,
     options: &ReproduceOptions,
     observer: &mut dyn GenerationObserver,
+    progress: &dyn Progress,
 ) -> Result<Summary, OptimizeError> {
     let started = std::time::Instant::now();
     let sim = SimOptions::default();
@@ -183,7 +187,7 @@ pub fn reproduce(
     let default_row = GaitRow {
         gait: "default".into(),
         metrics: default.metrics,
-        max_stepdown_m: stepdown(&base, &sim, &options.stepdown)?.max_recovered_m,
+        max_stepdown_m: stepdown_with(&base, &sim, &options.stepdown, progress)?.max_recovered_m,
         params: Default::default(),
     };
 
@@ -202,7 +206,12 @@ pub fn reproduce(
         options.seed.wrapping_add(1),
     );
     let (non_ip_dir, ip_dir) = (dir.join("non_ip"), dir.join("ip"));
+    progress.phase(
+        "non-IP run (min_r2) generations",
+        non_ip_config.generations as u64,
+    );
     let non_ip_run = run(&non_ip_config, &non_ip_dir, observer)?;
+    progress.phase("IP run (max_r2) generations", ip_config.generations as u64);
     let ip_run = run(&ip_config, &ip_dir, observer)?;
 
     let robustness = |r: &ArchiveRecord| -> Result<f64, OptimizeError> {
@@ -220,11 +229,12 @@ pub fn reproduce(
             params: best.as_ref().map(|b| b.params.clone()).unwrap_or_default(),
         })
     };
-    let table = vec![
-        default_row,
-        row("ip", &ip_run.best)?,
-        row("non_ip", &non_ip_run.best)?,
-    ];
+    progress.phase("step-down of the runs' best gaits", 2);
+    let ip_row = row("ip", &ip_run.best)?;
+    progress.advance(1);
+    let non_ip_row = row("non_ip", &non_ip_run.best)?;
+    progress.advance(1);
+    let table = vec![default_row, ip_row, non_ip_row];
 
     let mut gaits: Vec<(&'static str, ArchiveRecord)> = Vec::new();
     for (name, d) in [("min_r2", &non_ip_dir), ("max_r2", &ip_dir)] {
@@ -243,6 +253,7 @@ pub fn reproduce(
         _ => None,
     };
     let chosen = spread(gaits.len(), options.budget.gaits());
+    progress.phase("step-down of archived gaits (Fig. 4)", chosen.len() as u64);
     // Gaits and, inside each protocol, heights run in parallel; results are collected by index
     // (R² order), and every walk is deterministic, so the summary does not depend on the pool.
     let fig4 = chosen
@@ -256,7 +267,11 @@ pub fn reproduce(
                 r2: r.metrics.r2,
                 collision_fraction: r.metrics.collision_fraction,
                 speed_mps: r.metrics.speed_mps,
-                max_stepdown_m: robustness(r)?,
+                max_stepdown_m: {
+                    let m = robustness(r)?;
+                    progress.advance(1);
+                    m
+                },
             })
         })
         .collect::<Result<Vec<_>, OptimizeError>>()?;

@@ -24,7 +24,8 @@ use vpp_bridge::config::SessionOptions;
 use vpp_bridge::farm::{RemoteEvaluator, Servers};
 use vpp_bridge::server::{serve, ServerOptions};
 use vpp_bridge::BridgeError;
-use vpp_cli::optimize::{print_run, progress_line, with_threads, OptimizeArgs};
+use vpp_cli::optimize::{print_run, with_threads, OptimizeArgs};
+use vpp_cli::progress::Reporter;
 use zenoh::{Session, Wait};
 
 #[derive(Parser)]
@@ -196,11 +197,15 @@ fn optimize(args: OptimizeRemoteArgs) -> Result<RunSummary, BridgeError> {
         Duration::from_secs_f64(args.timeout),
     );
     evaluator.verbose = !args.run.common.quiet;
-    let mut progress = progress_line(config.objective.task.name(), args.run.common.quiet);
+    let task = config.objective.task.name();
+    let progress = Reporter::new(task, args.run.common.quiet);
+    progress.start_run(&format!("{task} generations"), config.generations as u64, 0);
     let out = &args.run.out;
     let summary = with_threads(args.run.common.threads, || {
-        run_with(&config, out, &mut progress, &mut evaluator)
-    })?;
+        run_with(&config, out, &mut &progress, &mut evaluator)
+    });
+    progress.finish();
+    let summary = summary?;
     let _ = session.close().wait();
     Ok(summary)
 }
