@@ -19,25 +19,20 @@ PY="$VENV/bin/python"
 export VIRTUAL_ENV="$PWD/$VENV"
 export PATH="$VIRTUAL_ENV/bin:$PATH"
 
+# The package's own extras (py-gym/pyproject.toml, one source of truth) come with the build
+# below; here only what is not a runtime feature: the builder, the wheel tools (zig linker for
+# manylinux, auditwheel for the tag check of scripts/build-wheel.sh) and tensorboard for
+# examples/train_ppo.py's logs.
 need() { "$PY" -c "import $1" 2>/dev/null; }
 pkgs=()
 [ -x "$VENV/bin/maturin" ] || pkgs+=("maturin>=1.9,<2")
-need gymnasium || pkgs+=("gymnasium==1.4.*")
-need pytest || pkgs+=("pytest")
-need numpy || pkgs+=("numpy")
-# Type checks: mypy.stubtest of vppwalker._core against _core.pyi (py-gym/tests/test_stubs.py).
-need mypy || pkgs+=("mypy")
-# Figures and animations (vppwalker.plots, vppwalker.figures); imageio-ffmpeg (a wheel that
-# bundles an ffmpeg binary, ~30 MB) writes the MP4s.
-need matplotlib || pkgs+=("matplotlib")
-need imageio || pkgs+=("imageio")
-need imageio_ffmpeg || pkgs+=("imageio-ffmpeg")
-# Remote client (vppwalker.remote): same minor as the zenoh crate of zenoh-bridge (~1.10).
-# (the module has no __version__; ask the installed distribution)
-"$PY" -c "import sys, importlib.metadata as m; sys.exit(not m.version('eclipse-zenoh').startswith('1.10.'))" 2>/dev/null || pkgs+=("eclipse-zenoh==1.10.*")
+need ziglang || pkgs+=("ziglang")
+need auditwheel || pkgs+=("auditwheel")
+extras="test,plots,video,remote,progress"
 if [ -z "${VPP_LEAN:-}" ]; then
     # SB3 pulls torch; PyPI has only the CUDA build (no CPU-only torch on PyPI): ~2 min, 5.5 GB.
-    need stable_baselines3 || pkgs+=("stable-baselines3==2.9.*" "tensorboard")
+    extras="$extras,sb3"
+    need tensorboard || pkgs+=("tensorboard")
 fi
 if [ ${#pkgs[@]} -gt 0 ]; then
     echo "== pip install ${pkgs[*]}" >&2
@@ -46,7 +41,8 @@ fi
 
 # The test venv's build: `test-hooks` adds `_core._panic_for_tests` for the panic-guard test of
 # py-gym/tests/test_errors.py (a `pip install ./py-gym` has no test hooks).
-echo "== maturin develop --release --features test-hooks (py-gym)" >&2
+echo "== maturin develop --release --features test-hooks --extras $extras (py-gym)" >&2
 export PYO3_PYTHON="$PWD/$PY"
-(cd py-gym && "$VIRTUAL_ENV/bin/maturin" develop --release --features test-hooks --quiet >&2)
+(cd py-gym && "$VIRTUAL_ENV/bin/maturin" develop --release --features test-hooks --extras "$extras" \
+    --quiet >&2)
 echo "$PWD/$PY"

@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -48,3 +50,42 @@ def run(cmd: list[str | os.PathLike[str]], *, timeout: float = 600, check: bool 
         pytest.fail(f"{cmd} exited {done.returncode}\nstdout:\n{done.stdout[-4000:]}\n"
                     f"stderr:\n{done.stderr[-4000:]}")
     return done
+
+
+@dataclass
+class Block:
+    doc: str
+    line: int
+    lang: str
+    text: str
+
+
+def blocks(doc: str) -> list[Block]:
+    """The fenced code blocks of a document of the repository, with their language."""
+    out, lines = [], (ROOT / doc).read_text().splitlines()
+    i = 0
+    while i < len(lines):
+        m = re.match(r"^```(\S*)\s*$", lines[i])
+        if m:
+            j = i + 1
+            while not lines[j].startswith("```"):
+                j += 1
+            out.append(Block(doc, i + 1, m.group(1), "\n".join(lines[i + 1:j])))
+            i = j
+        i += 1
+    return out
+
+
+def commands(block: Block) -> list[str]:
+    """The command lines of a shell block, without comments."""
+    found = []
+    for line in block.text.splitlines():
+        cmd = line.split("#", 1)[0].strip() if not line.lstrip().startswith("#") else ""
+        if cmd:
+            found.append(cmd)
+    return found
+
+
+def documented_lines(doc: str, prefix: str) -> list[str]:
+    """The shell command lines of ``doc`` that start with ``prefix``, as documented."""
+    return [c for b in blocks(doc) if b.lang == "sh" for c in commands(b) if c.startswith(prefix)]

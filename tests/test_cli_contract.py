@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import sys
 from pathlib import Path
 
 import pytest
@@ -106,9 +107,10 @@ def test_params_default_and_paper_differ_only_in_the_reflexes(vpp: Path) -> None
 
 def test_optimize_writes_its_run_directory_and_resumes(vpp: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    args = ["optimize", "--task", "max_r2", "--seconds", "8", "--lambda", "2", "--quiet", "--out", out]
+    args = ["optimize", "--task", "max_r2", "--seconds", "8", "--lambda", "2", "--quiet", "--out", out,
+            "--python", sys.executable]
     run([vpp, *args, "--generations", "1"])
-    for name in ("best.json", "archive.jsonl", "log.csv", "checkpoint.json"):
+    for name in ("best.json", "archive.jsonl", "log.csv", "checkpoint.json", "convergence.png"):
         assert (out / name).exists(), name
     checkpoint = json.loads((out / "checkpoint.json").read_text())
     assert {"version", "config", "fitness_bits"} <= set(checkpoint)
@@ -116,6 +118,8 @@ def test_optimize_writes_its_run_directory_and_resumes(vpp: Path, tmp_path: Path
     with open(out / "log.csv") as f:
         log = list(csv.DictReader(f))
     assert [r["generation"] for r in log] == ["0"] and float(log[0]["best_cost"]) > 0
+    assert float(log[0]["gen_median_cost"]) >= float(log[0]["gen_best_cost"])
+    assert list(log[0])[-1] == "wall_s"  # the wall clock stays the last column
     # best.json is a parameter file the other commands take.
     vpp_json(vpp, "simulate", "--params", str(out / "best.json"), "--seconds", "1")
     run([vpp, *args, "--generations", "2"])  # resumes from the checkpoint: one more generation
@@ -232,3 +236,11 @@ def test_long_commands_write_plain_lines_to_a_log_and_nothing_when_quiet(vpp: Pa
     done = run([vpp, "stepdown", "--max-height", "0.01"])
     assert "[stepdown] step-down heights: 1/1" in done.stderr, done.stderr
     assert run([vpp, "stepdown", "--max-height", "0.01", "--quiet"]).stderr == ""
+
+
+def test_optimize_without_a_working_python_still_succeeds_and_says_so(vpp: Path, tmp_path: Path) -> None:
+    args = ["optimize", "--task", "max_r2", "--seconds", "8", "--lambda", "2", "--generations", "1"]
+    done = run([vpp, *args, "--out", tmp_path / "a", "--python", tmp_path / "no-python"])
+    assert "no convergence plot" in done.stderr and not (tmp_path / "a" / "convergence.png").exists()
+    run([vpp, *args, "--out", tmp_path / "b", "--no-figures", "--python", sys.executable])
+    assert not (tmp_path / "b" / "convergence.png").exists()

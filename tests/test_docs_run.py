@@ -19,48 +19,14 @@ import shlex
 import subprocess
 import sys
 import venv
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-from e2e_support import ROOT, run
+from e2e_support import ROOT, blocks, commands, run
 
 DOCS = ["README.md", "py-gym/README.md", "tests/README.md"]
 HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
-
-
-@dataclass
-class Block:
-    doc: str
-    line: int
-    lang: str
-    text: str
-
-
-def blocks(doc: str) -> list[Block]:
-    out, lines = [], (ROOT / doc).read_text().splitlines()
-    i = 0
-    while i < len(lines):
-        m = re.match(r"^```(\S*)\s*$", lines[i])
-        if m:
-            j = i + 1
-            while not lines[j].startswith("```"):
-                j += 1
-            out.append(Block(doc, i + 1, m.group(1), "\n".join(lines[i + 1:j])))
-            i = j
-        i += 1
-    return out
-
-
-def commands(block: Block) -> list[str]:
-    """The command lines of a shell block, without comments."""
-    found = []
-    for line in block.text.splitlines():
-        cmd = line.split("#", 1)[0].strip() if not line.lstrip().startswith("#") else ""
-        if cmd:
-            found.append(cmd)
-    return found
 
 
 ALL_BLOCKS = [b for doc in DOCS for b in blocks(doc)]
@@ -89,6 +55,9 @@ COMMANDS: dict[str, tuple] = {
     ".venv/bin/python -m pytest -q py-gym/tests": ("suite", "scripts/test-all.sh"),
     ".venv/bin/python -m pytest -q tests": ("suite", "scripts/test-all.sh"),
     "pip install ./py-gym": ("venv", [], ()),
+    "bash scripts/build-wheel.sh": ("covered", "tests/test_wheel.py"),
+    "pip install target/wheels/vppwalker-*.whl": ("covered", "tests/test_wheel.py"),
+    'pip install "$(echo target/wheels/vppwalker-*.whl)[all]"': ("covered", "tests/test_wheel.py"),
     'pip install "./py-gym[sb3]"': ("venv", [], ("sb3",)),
     ".venv/bin/python py-gym/benches/python_step_bench.py": (
         "run", ["--sizes", "1", "2", "--seconds", "0.2", "--reps", "20"], ()),
@@ -120,6 +89,16 @@ def test_suite_commands_are_what_ci_runs(cmd: str) -> None:
         assert all(d in suite.group(1).split() for d in dirs), f"{runner} does not run {cmd}"
     else:
         assert cmd.split()[-1] in text, f"{runner} does not run {cmd}"
+
+
+@pytest.mark.parametrize("cmd", [c for c in SH_COMMANDS if COMMANDS.get(c, ("",))[0] == "covered"])
+def test_covered_commands_are_run_by_their_test(cmd: str) -> None:
+    """("covered", test file): that test runs the documented line itself (it reads it from the
+    README), because it needs a setting of its own (the wheel's fresh venv without Rust)."""
+    test = (ROOT / COMMANDS[cmd][1]).read_text()
+    assert "documented_lines(" in test, f"{COMMANDS[cmd][1]} does not run the documented lines"
+    prefix = re.search(r'documented_lines\("README.md", "([^"]+)"\)', test)
+    assert prefix and cmd.startswith(prefix.group(1)) or "bash scripts/build-wheel.sh" in test, cmd
 
 
 @pytest.mark.parametrize("cmd", [c for c in SH_COMMANDS if COMMANDS.get(c, ("",))[0] == "run"])

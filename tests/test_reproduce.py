@@ -41,7 +41,7 @@ def test_reproduce_directory_is_complete(study: tuple[Path, subprocess.Completed
     out, _ = study
     summary = json.loads((out / "summary.json").read_text())
     for run in ("non_ip", "ip"):
-        for f in ("best.json", "log.csv", "checkpoint.json"):
+        for f in ("best.json", "log.csv", "checkpoint.json", "convergence.png"):
             assert (out / run / f).stat().st_size > 0, f"{run}/{f}"
     manifest = json.loads((out / figures.MANIFEST).read_text())
     drawn = [row["gait"] for row in summary["table"] if row["metrics"] is not None]

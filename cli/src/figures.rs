@@ -5,6 +5,55 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
 
+/// Whether and with which Python the figures of a command are drawn (`vpp optimize`,
+/// `vpp reproduce`, `vpp-bridge optimize`).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct FigureArgs {
+    /// Do not draw the figures (the study's Fig. 2-4 and animations; a run's convergence plot).
+    /// Drawing them needs the Python package `vppwalker` with matplotlib and imageio
+    /// (`scripts/python-env.sh` installs them).
+    #[arg(long)]
+    pub no_figures: bool,
+    /// Python interpreter with `vppwalker` installed (default: $VPP_PYTHON, else
+    /// ./.venv/bin/python if present, else python3).
+    #[arg(long)]
+    pub python: Option<PathBuf>,
+}
+
+/// Draws the convergence plot of the run directory `run_dir` (`convergence.png` next to its
+/// `log.csv`) with `python -m vppwalker.figures RUN_DIR`, when the Python package is there: the
+/// run is complete without it, so a missing or broken Python gives one note on stderr and no
+/// error.
+pub fn draw_run_plot(figures: &FigureArgs, run_dir: &Path, quiet: bool) {
+    if figures.no_figures {
+        return;
+    }
+    let python = python_interpreter(figures.python.as_deref());
+    let done = Command::new(&python)
+        .args(["-m", "vppwalker.figures"])
+        .arg(run_dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status();
+    match done {
+        Ok(s) if s.success() => {
+            if !quiet {
+                eprintln!(
+                    "convergence plot: {}",
+                    run_dir.join("convergence.png").display()
+                );
+            }
+        }
+        _ if quiet => {}
+        Ok(_) | Err(_) => eprintln!(
+            "vpp: no convergence plot ({} has no working vppwalker with matplotlib); draw it later \
+             with `python -m vppwalker.figures {}`",
+            python.display(),
+            run_dir.display()
+        ),
+    }
+}
+
 /// Exit code of `vpp reproduce` when the study is written but the figures could not be drawn.
 pub const FIGURES_FAILED: u8 = 3;
 

@@ -64,6 +64,9 @@ pub struct OptimizeArgs {
     /// Output directory: best.json, archive.jsonl, log.csv, checkpoint.json.
     #[arg(long)]
     pub out: PathBuf,
+    /// Whether and with which Python the run's convergence plot is drawn.
+    #[command(flatten)]
+    pub figures: crate::figures::FigureArgs,
 }
 
 /// Options shared by `optimize` and `reproduce`.

@@ -3,8 +3,8 @@
 use env_core::analysis::{analyze, AnalysisOptions, DEFAULT_SKIP_SECONDS};
 use env_core::metrics::{collision_angles, ip_r2, CollisionWeighting, IpMethod};
 use env_core::params::ReflexParams;
-use env_core::sim::Terrain;
-use env_core::{Model, SimOptions, Walker};
+use env_core::sim::{Status, Terrain};
+use env_core::{GaitSummary, Model, SimOptions, Walker};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -52,15 +52,22 @@ type Signals<'py> = Bound<'py, PyDict>;
 /// Contact events: (time, leg index, touchdown).
 type Events = Vec<(f64, usize, bool)>;
 
+/// Simulated seconds between two calls of `simulate`'s progress callback: often enough for a
+/// live bar (about 0.05 s of wall time at the default scheme), rare enough to cost nothing.
+const PROGRESS_INTERVAL_S: f64 = 1.0;
+
 /// Simulate the reflex walker. Returns (dict of numpy arrays, events, summary JSON).
+/// `progress`, if given, is called with the simulated time every [`PROGRESS_INTERVAL_S`] (and at
+/// the end); the walk is the same with or without it, bit for bit.
 #[pyfunction]
-#[pyo3(signature = (params_json = None, seconds = 20.0, terrain_json = "\"flat\"", record_interval = 1e-3))]
+#[pyo3(signature = (params_json = None, seconds = 20.0, terrain_json = "\"flat\"", record_interval = 1e-3, progress = None))]
 pub fn simulate<'py>(
     py: Python<'py>,
     params_json: Option<&str>,
     seconds: f64,
     terrain_json: &str,
     record_interval: f64,
+    progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<(Signals<'py>, Events, String)> {
     guard(|| {
         if !(seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0) {
@@ -78,7 +85,25 @@ pub fn simulate<'py>(
             ..SimOptions::default()
         };
         let mut w = Walker::new(model, opts)?;
-        let summary = py.detach(|| catch(|| w.run(seconds)))?;
+        let summary = match progress {
+            None => py.detach(|| catch(|| w.run(seconds)))?,
+            Some(callback) => {
+                // Whole numbers of integration steps per chunk, so the chunks add up to the
+                // steps of one `run(seconds)`.
+                let h = w.options().step;
+                let total = (seconds / h).round() as u64;
+                let chunk = ((PROGRESS_INTERVAL_S / h).round() as u64).max(1);
+                let started = std::time::Instant::now();
+                let mut done = 0;
+                while done < total && *w.status() == Status::Running {
+                    let n = chunk.min(total - done);
+                    py.detach(|| catch(|| w.advance(n as f64 * h).clone()))?;
+                    done += n;
+                    callback.call1((w.state().time,))?;
+                }
+                GaitSummary::of(&w, started.elapsed().as_secs_f64())
+            }
+        };
         let t = w.trajectory();
         let d = PyDict::new(py);
         d.set_item("time", PyArray1::from_slice(py, &t.time))?;

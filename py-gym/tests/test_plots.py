@@ -114,3 +114,40 @@ def test_animate_writes_an_mp4_with_the_same_frames(traj, tmp_path):
     assert len(frames) == round(fps * seconds) + 1
     # Same size as the GIF (H.264 wants even sizes; 240 x 180 is).
     assert frames[0].shape[:2] == (180, 240)
+
+
+LOG_OLD = ("generation,evaluations,sigma,gen_best_cost,gen_best_stage,gen_best_r2,gen_best_speed_mps,"
+           "best_cost,best_r2,best_speed_mps,fell,unsteady,steady,wall_s\n")
+
+
+def test_convergence_plot_of_a_run_directory_old_and_new_logs(tmp_path):
+    new = tmp_path / "new"
+    new.mkdir()
+    rows = ["0,4,0.02,1999,Unsteady,,,1999,,,2,2,0,2341.4,,4.3",
+            "1,8,0.019,0.3,Steady,0.85,1.2,0.3,0.85,1.2,1,1,2,1000.2,0.8,8.9",
+            "2,12,0.018,-250.5,Steady,-250.5,1.3,-250.5,-250.5,1.3,0,1,3,-3.1,-3.0,13.1"]
+    header = LOG_OLD.replace(",wall_s", ",gen_median_cost,gen_median_r2,wall_s")
+    (new / "log.csv").write_text(header + "\n".join(rows) + "\n")
+    fig = plots.convergence(new)
+    assert len(fig.axes) == 4  # cost, R², σ and its twin for the candidate counts
+    assert any(line.get_label() == "generation median" for line in fig.axes[0].lines)
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "log.csv").write_text(LOG_OLD + "0,4,0.02,1999,Unsteady,,,1999,,,2,2,0,4.3\n")
+    assert not any(line.get_label() == "generation median" for line in plots.convergence(old).axes[0].lines)
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "log.csv").write_text(LOG_OLD)
+    with pytest.raises(ValueError, match="no generations"):
+        plots.convergence(tmp_path / "empty")
+
+
+def test_figures_cli_draws_a_run_directory(tmp_path):
+    import subprocess
+    import sys
+
+    (tmp_path / "log.csv").write_text(LOG_OLD + "0,4,0.02,1999,Unsteady,,,1999,,,2,2,0,4.3\n")
+    done = subprocess.run([sys.executable, "-m", "vppwalker.figures", str(tmp_path)], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "convergence.png").stat().st_size > 0
+    assert done.stdout.strip().endswith("convergence.png")

@@ -20,7 +20,7 @@ use env_core::optimize::run::{run, RunSummary};
 use env_core::optimize::OptimizeError;
 use env_core::sim::{Scheme, StepDownAt, Terrain};
 use env_core::{GaitSummary, Model, ModelError, SimOptions, Walker};
-use vpp_cli::figures::draw_figures;
+use vpp_cli::figures::{draw_figures, draw_run_plot, FigureArgs};
 use vpp_cli::optimize::{print_run, with_threads, OptimizeArgs, RunArgs};
 use vpp_cli::progress::Reporter;
 
@@ -183,14 +183,8 @@ struct ReproduceArgs {
     /// Largest step-down tried per gait (m), in steps of 1 cm.
     #[arg(long, default_value_t = StepDownOptions::default().max_height)]
     max_stepdown: f64,
-    /// Do not draw the figures and animations. Drawing them needs the Python package
-    /// `vppwalker` with matplotlib and imageio (`scripts/python-env.sh` installs them).
-    #[arg(long)]
-    no_figures: bool,
-    /// Python interpreter with `vppwalker` installed (default: $VPP_PYTHON, else
-    /// ./.venv/bin/python if present, else python3).
-    #[arg(long)]
-    python: Option<PathBuf>,
+    #[command(flatten)]
+    figures: FigureArgs,
     #[command(flatten)]
     common: RunArgs,
 }
@@ -510,14 +504,20 @@ fn main() -> ExitCode {
         }
         Command::Evaluate(args) => report(evaluate(&args), args.json, print_evaluation),
         Command::Stepdown(args) => report(run_stepdown(&args), args.json, print_stepdown),
-        Command::Optimize(args) => report(optimize(&args), false, print_run),
+        Command::Optimize(args) => {
+            let code = report(optimize(&args), false, print_run);
+            if code == ExitCode::SUCCESS {
+                draw_run_plot(&args.figures, &args.out, args.common.quiet);
+            }
+            code
+        }
         Command::Reproduce(args) => {
             let code = report(reproduce_study(&args), false, print_summary);
-            if code != ExitCode::SUCCESS || args.no_figures {
+            if code != ExitCode::SUCCESS || args.figures.no_figures {
                 return code;
             }
             draw_figures(
-                args.python.as_deref(),
+                args.figures.python.as_deref(),
                 &args.out,
                 args.common.seconds,
                 args.common.quiet,

@@ -93,6 +93,10 @@ pub struct GenerationReport {
     pub best_speed_mps: Option<f64>,
     /// Candidates that fell, were unsteady, were steady.
     pub stages: [usize; 3],
+    /// Median cost of the generation (the middle of its spread, for convergence plots).
+    pub gen_median_cost: f64,
+    /// Median R² of the generation's candidates that have metrics (none: `None`).
+    pub gen_median_r2: Option<f64>,
     /// Candidates archived so far.
     pub archived: usize,
     /// Wall-clock seconds of the run so far.
@@ -103,7 +107,7 @@ impl GenerationReport {
     fn csv(&self) -> String {
         let o = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
         format!(
-            "{},{},{},{},{:?},{},{},{},{},{},{},{},{},{:.1}\n",
+            "{},{},{},{},{:?},{},{},{},{},{},{},{},{},{},{},{:.1}\n",
             self.generation,
             self.evaluations,
             self.sigma,
@@ -117,6 +121,8 @@ impl GenerationReport {
             self.stages[0],
             self.stages[1],
             self.stages[2],
+            self.gen_median_cost,
+            o(self.gen_median_r2),
             self.wall_seconds
         )
     }
@@ -524,6 +530,9 @@ pub fn run_with(
                 count(Stage::Unsteady),
                 count(Stage::Steady),
             ],
+            gen_median_cost: median(results.iter().map(|r| r.score.cost).collect())
+                .unwrap_or(f64::NAN),
+            gen_median_r2: median(results.iter().filter_map(|r| r.r2()).collect()),
             archived,
             wall_seconds: wall,
         };
@@ -547,4 +556,28 @@ pub fn run_with(
         stopped: opt.stop(),
         wall_seconds: wall_before + started.elapsed().as_secs_f64(),
     })
+}
+
+/// The median of `values` (the mean of the middle two for an even count; NaN sorts last);
+/// `None` for no values.
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(values[n / 2]),
+        _ => Some(0.5 * (values[n / 2 - 1] + values[n / 2])),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median;
+
+    #[test]
+    fn median_of_odd_even_and_no_values() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(vec![4.0, 1.0, 3.0, 2.0]), Some(2.5));
+        assert_eq!(median(vec![]), None);
+    }
 }

@@ -1,6 +1,6 @@
 """Type stubs of the compiled core ``vppwalker._core`` (hand-written; see src/*.rs)."""
 
-from typing import Any, Optional, Sequence, final
+from typing import Any, Callable, Optional, Sequence, final
 
 import numpy as np
 import numpy.typing as npt
@@ -75,8 +75,8 @@ def body_weight(params_json: Optional[str] = None) -> float:
 def default_params_json() -> str: ...
 def check_params_json(text: str) -> str: ...
 def reflex_params() -> tuple[list[str], list[list[float]]]: ...
-def simulate(params_json: Optional[str] = None, seconds: float = 20.0, terrain_json: str = '"flat"', record_interval: float = 1e-3) -> tuple[dict[str, npt.NDArray[Any]], list[tuple[float, int, bool]], str]:
+def simulate(params_json: Optional[str] = None, seconds: float = 20.0, terrain_json: str = '"flat"', record_interval: float = 1e-3, progress: Optional[Callable[[float], object]] = None) -> tuple[dict[str, npt.NDArray[Any]], list[tuple[float, int, bool]], str]:
     """(signals by ``vppwalker.Trajectory`` field name, contact events (time, leg, touchdown),
-    summary JSON)."""
+    summary JSON). ``progress`` is called with the simulated time every simulated second."""
 def ip_r2(cop_x: npt.NDArray[np.float64], cop_z: npt.NDArray[np.float64], force_x: npt.NDArray[np.float64], force_z: npt.NDArray[np.float64], method: str = "vielemeyer") -> tuple[float, float, float]: ...
 def collision_fraction(force_x: npt.NDArray[np.float64], force_z: npt.NDArray[np.float64], vel_x: npt.NDArray[np.float64], vel_z: npt.NDArray[np.float64], weighting: str = "force_times_speed") -> float: ...

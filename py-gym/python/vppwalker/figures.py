@@ -5,12 +5,14 @@ next to its ``summary.json``.
 it); it can also be run by hand on any finished directory::
 
     python -m vppwalker.figures DIR [--seconds 20] [--fps 20] [--animation-seconds 3] [--no-video]
+    python -m vppwalker.figures RUN_DIR     # a `vpp optimize --out` directory: convergence.png
 
 For each gait of the summary's table (``default``, ``ip``, ``non_ip``) it walks the gait again
 (the same walk the runs archived: the archived parameters on the default model, for the runs'
 ``sim_seconds``) and writes ``fig2_<gait>.png`` (Fig. 2), ``fig3_<gait>.png`` (Fig. 3) and
 ``gait_<gait>.gif`` (plus ``.mp4`` when imageio-ffmpeg is installed); then ``fig4.png`` from the
-summary's Fig. 4 data, and ``figures.json``, the manifest of what was written and what was
+summary's Fig. 4 data, ``non_ip/convergence.png`` and ``ip/convergence.png`` from the runs'
+logs, and ``figures.json``, the manifest of what was written and what was
 skipped (a run that archived no gait has no row to draw).
 """
 
@@ -23,8 +25,8 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from . import _progress, plots
 from . import params as _params
-from . import plots
 from .errors import ParameterError
 from .simulate import simulate
 
@@ -69,10 +71,11 @@ def gait_figures(name: str, params: "_params.ParamsLike | None", out: "str | os.
 
 def reproduce_figures(directory: "str | os.PathLike[str]", *, seconds: float | None = None, fps: int = 20,
                       animation_seconds: float = 3.0, video: bool = True,
-                      gaits: Sequence[str] | None = None) -> dict[str, Any]:
+                      gaits: Sequence[str] | None = None, progress: bool = False) -> dict[str, Any]:
     """Draw every figure of a ``vpp reproduce`` directory next to its ``summary.json`` and write
     the manifest ``figures.json``; returns the manifest. ``seconds`` defaults to the study's
-    ``sim_seconds``; ``gaits`` limits the table rows drawn (default: all)."""
+    ``sim_seconds``; ``gaits`` limits the table rows drawn (default: all); ``progress=True``
+    shows a tqdm bar over the gaits and Fig. 4 (the ``progress`` extra)."""
     d = Path(directory)
     path = d / "summary.json"
     try:
@@ -83,21 +86,29 @@ def reproduce_figures(directory: "str | os.PathLike[str]", *, seconds: float | N
     written: list[Path] = []
     skipped: dict[str, str] = {}
     metrics: dict[str, dict[str, Any]] = {}
-    for row in summary["table"]:
+    rows = [row for row in summary["table"] if gaits is None or row["gait"] in gaits]
+    shown = _progress.bar(len(rows) + 1, "figures", "figure") if progress else None
+    for row in rows:
         name = row["gait"]
-        if gaits is not None and name not in gaits:
-            continue
         if row.get("metrics") is None:
             skipped[name] = "the run archived no steady gait"
-            continue
-        files, m = gait_figures(name, params_of_row(row), d, seconds=walk, fps=fps,
-                                animation_seconds=animation_seconds, video=video)
-        written += files
-        metrics[name] = {k: m.get(k) for k in ("r2", "collision_fraction", "fell")}
+        else:
+            files, m = gait_figures(name, params_of_row(row), d, seconds=walk, fps=fps,
+                                    animation_seconds=animation_seconds, video=video)
+            written += files
+            metrics[name] = {k: m.get(k) for k in ("r2", "collision_fraction", "fell")}
+        if shown is not None:
+            shown.update(1)
     if summary.get("fig4"):
         written.append(plots.save(plots.fig4(d), d / "fig4.png"))
     else:
         skipped["fig4"] = "no archived gaits"
+    for run in ("non_ip", "ip"):
+        if (d / run / "log.csv").exists():
+            written.append(run_figures(d / run)[0])
+    if shown is not None:
+        shown.update(1)
+        shown.close()
     manifest = {
         "files": sorted(p.relative_to(d).as_posix() for p in written),
         "skipped": skipped,
@@ -108,19 +119,43 @@ def reproduce_figures(directory: "str | os.PathLike[str]", *, seconds: float | N
     return manifest
 
 
+CONVERGENCE = "convergence.png"
+"""The convergence plot written next to an optimisation run's ``log.csv``."""
+
+
+def run_figures(run_dir: "str | os.PathLike[str]") -> list[Path]:
+    """Draw the convergence plot (:func:`plots.convergence`) of a ``vpp optimize --out`` run
+    directory into it; returns the files written."""
+    d = Path(run_dir)
+    if not (d / "log.csv").exists():
+        raise FileNotFoundError(f"{d / 'log.csv'}: not an optimisation run; run `vpp optimize --out {d}` first")
+    return [plots.save(plots.convergence(d), d / CONVERGENCE)]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``python -m vppwalker.figures DIR``; prints the files written. Exit code 2
     with a message on a missing or unreadable directory."""
     ap = argparse.ArgumentParser(prog="python -m vppwalker.figures", description=__doc__.split("\n\n")[0])
-    ap.add_argument("directory", help="a `vpp reproduce --out` directory (holds summary.json)")
+    ap.add_argument("directory", help="a `vpp reproduce --out` directory (holds summary.json) or a "
+                    "`vpp optimize --out` run directory (holds log.csv: draws its convergence plot)")
     ap.add_argument("--seconds", type=float, default=None, help="walk per gait (default: the study's sim_seconds)")
     ap.add_argument("--fps", type=int, default=20, help="animation frames per simulated second")
     ap.add_argument("--animation-seconds", type=float, default=3.0, help="animate the last this many seconds")
     ap.add_argument("--no-video", action="store_true", help="figures only, no GIF/MP4")
+    ap.add_argument("--progress", action="store_true", help="a progress bar over the gaits (needs tqdm)")
     a = ap.parse_args(argv)
+    if not (Path(a.directory) / "summary.json").exists() and (Path(a.directory) / "log.csv").exists():
+        try:
+            for f in run_figures(a.directory):
+                print(f)
+        except ValueError as e:
+            print(f"vppwalker.figures: {e}", file=sys.stderr)
+            return 2
+        return 0
     try:
         manifest = reproduce_figures(a.directory, seconds=a.seconds, fps=a.fps,
-                                     animation_seconds=a.animation_seconds, video=not a.no_video)
+                                     animation_seconds=a.animation_seconds, video=not a.no_video,
+                                     progress=a.progress)
     except (FileNotFoundError, KeyError, ValueError) as e:
         print(f"vppwalker.figures: {e}", file=sys.stderr)
         return 2

@@ -29,7 +29,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from . import params as _params  # noqa: E402
 from .simulate import Trajectory  # noqa: E402
 
-__all__ = ["ip_plot", "stance_plot", "fig4", "animate", "save", "skeleton", "IP_R2"]
+__all__ = ["ip_plot", "stance_plot", "fig4", "convergence", "animate", "save", "skeleton", "IP_R2"]
 
 IP_R2 = 0.6
 """R² above which a gait counts as having an intersection point (the shaded region of Fig. 4)."""
@@ -194,6 +194,66 @@ def fig4(summary_or_archive: "str | os.PathLike[str] | Sequence[dict[str, Any]]"
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="upper left")
     axes[1].set_xlabel("R²")
+    fig.tight_layout()
+    return fig
+
+
+def _log_columns(path: Path) -> dict[str, np.ndarray]:
+    """The columns of an optimisation run's ``log.csv`` as float arrays (empty cells: NaN)."""
+    import csv
+
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{path}: no generations logged yet")
+
+    def num(v: str | None) -> float:
+        try:
+            return float(v) if v not in (None, "") else float("nan")
+        except ValueError:
+            return float("nan")
+
+    return {k: np.array([num(r.get(k)) for r in rows]) for k in rows[0]}
+
+
+def convergence(run_dir: "str | os.PathLike[str]") -> Figure:
+    """The convergence of an optimisation run (``vpp optimize --out DIR``) from its ``log.csv``:
+    (a) the best cost so far, the generation's best and its median per generation (symlog: the
+    stages sit at 2000 and 1000, the task term far below); (b) R² of the run's best, the
+    generation's best and median; (c) the CMA-ES step size σ and the candidates that fell, were
+    unsteady and steady. Logs written before the median columns existed draw without them."""
+    c = _log_columns(Path(run_dir) / "log.csv")
+    g = c["generation"]
+    fig, axes = plt.subplots(3, 1, figsize=(6.0, 7.5), sharex=True)
+    ax = axes[0]
+    ax.plot(g, c["best_cost"], "-", color="k", label="best so far")
+    ax.plot(g, c["gen_best_cost"], ".", color="tab:blue", label="generation best")
+    if "gen_median_cost" in c:
+        ax.plot(g, c["gen_median_cost"], "-", color="tab:gray", alpha=0.7, label="generation median")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylabel("cost")
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    ax.plot(g, c["best_r2"], "-", color="k", label="best so far")
+    ax.plot(g, c["gen_best_r2"], ".", color="tab:blue", label="generation best")
+    if "gen_median_r2" in c:
+        ax.plot(g, c["gen_median_r2"], "-", color="tab:gray", alpha=0.7, label="generation median")
+    if np.nanmin(np.concatenate([c["best_r2"], c["gen_best_r2"], [0.0]])) < -1.0:
+        ax.set_yscale("symlog", linthresh=1.0)  # non-IP runs reach R² ≪ 0
+    ax.set_ylabel("R²")
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    ax.plot(g, c["sigma"], "-", color="tab:purple", label="σ")
+    ax.set_yscale("log")
+    ax.set_ylabel("σ (normalised)")
+    counts = ax.twinx()
+    for key, color in (("fell", "tab:red"), ("unsteady", "tab:orange"), ("steady", "tab:green")):
+        counts.plot(g, c[key], ".", color=color, ms=3, label=key)
+    counts.set_ylabel("candidates")
+    counts.legend(fontsize=7, loc="upper right")
+    ax.set_xlabel("generation")
+    for a in axes:
+        a.grid(alpha=0.3)
     fig.tight_layout()
     return fig
 

@@ -9,7 +9,7 @@ from typing import Any, Mapping
 import numpy as np
 import numpy.typing as npt
 
-from . import _core
+from . import _core, _progress
 from . import params as _params
 from .errors import ConfigError, MetricsError
 
@@ -103,11 +103,12 @@ class Trajectory:
 
 
 def simulate(params: "_params.ParamsLike | None" = None, seconds: float = 20.0, terrain: str | Mapping[str, Any] = "flat",
-             record_interval: float = 1e-3) -> Trajectory:
+             record_interval: float = 1e-3, progress: bool = False) -> Trajectory:
     """Simulate the GH2010 reflex walker (no RL) for ``seconds``.
 
     ``params``: parameter dict / JSON text / file (default GH2010). ``terrain``: ``"flat"`` or
-    e.g. ``{"step_down": {"height": 0.04, "at": {"distance": 3.0}}}``.
+    e.g. ``{"step_down": {"height": 0.04, "at": {"distance": 3.0}}}``. ``progress=True`` shows a
+    tqdm bar of simulated seconds (the ``progress`` extra); the walk is the same either way.
 
     >>> import vppwalker
     >>> t = vppwalker.simulate(seconds=0.2)
@@ -120,7 +121,14 @@ def simulate(params: "_params.ParamsLike | None" = None, seconds: float = 20.0, 
     tj = json.dumps(terrain) if isinstance(terrain, (str, Mapping)) else None
     if tj is None:
         raise ConfigError(f"terrain = {terrain!r} must be 'flat' or a dict")
-    signals, events, summary = _core.simulate(pj, float(seconds), tj, float(record_interval))
+    if progress:
+        with _progress.bar(float(seconds), "simulate", "s") as shown:
+            def update(t: float) -> None:
+                shown.update(t - shown.n)
+
+            signals, events, summary = _core.simulate(pj, float(seconds), tj, float(record_interval), update)
+    else:
+        signals, events, summary = _core.simulate(pj, float(seconds), tj, float(record_interval))
     s = signals
     return Trajectory(s["time"], s["q"], s["qd"], s["com"], s["com_vel"], s["hip"], s["contact_pos"],
                       s["contact_force"], s["contact"], s["sliding"], s["grf"], s["cop"], s["stance"],

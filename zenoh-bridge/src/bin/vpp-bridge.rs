@@ -24,6 +24,7 @@ use vpp_bridge::config::SessionOptions;
 use vpp_bridge::farm::{RemoteEvaluator, Servers};
 use vpp_bridge::server::{serve, ServerOptions};
 use vpp_bridge::BridgeError;
+use vpp_cli::figures::draw_run_plot;
 use vpp_cli::optimize::{print_run, with_threads, OptimizeArgs};
 use vpp_cli::progress::Reporter;
 use zenoh::{Session, Wait};
@@ -214,7 +215,17 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Serve(args) => run(args),
-        Command::Optimize(args) => optimize(args).map(|s| print_run(&s)),
+        Command::Optimize(args) => {
+            let (figures, out, quiet) = (
+                args.run.figures.clone(),
+                args.run.out.clone(),
+                args.run.common.quiet,
+            );
+            optimize(args).map(|s| {
+                print_run(&s);
+                draw_run_plot(&figures, &out, quiet);
+            })
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
