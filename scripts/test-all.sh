@@ -6,11 +6,23 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-echo "== cargo fmt --check"
+# Wall time per stage, printed as it goes and as a table at the end (where CI's minutes go).
+stages=""
+last=$SECONDS
+stage() {
+    local now=$SECONDS
+    [ -z "${current:-}" ] || stages="$stages$(printf '%6ds  %s' $((now - last)) "$current")\n"
+    current="$1"
+    last=$now
+    echo "== $1"
+}
+trap 'stage done; printf "\nwall time per stage:\n$stages%6ds  total\n" $SECONDS' EXIT
+
+stage "cargo fmt --check"
 cargo fmt --all -- --check
-echo "== cargo clippy -D warnings"
+stage "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -- -D warnings
-echo "== cargo test (release-optimised test profile)"
+stage "cargo test (release-optimised test profile)"
 cargo test --workspace --release
 # cargo test has just built the release binaries vpp and vpp-bridge (their integration tests
 # run them); a separate `cargo build -p ...` would rebuild the dependencies with another feature
@@ -22,14 +34,14 @@ for bin in vpp vpp-bridge; do
     fi
 done
 
-echo "== python env + maturin develop --release"
+stage "python env + maturin develop --release"
 PY=$(bash scripts/python-env.sh | tail -1)
-echo "== pytest tests (end to end) and py-gym/tests"
+stage "pytest tests (end to end) and py-gym/tests"
 # The remote tests start vpp-bridge servers on free loopback ports and the end-to-end suite runs
 # vpp; require both binaries here (elsewhere those tests skip without them). Exit 5 (no tests
 # collected) fails like any other non-zero exit; scripts/pytest-report.py then fails a run with
 # skips it should not have (any skip, unless VPP_LEAN=1 and the skip is for SB3/torch).
 mkdir -p target
-VPP_REQUIRE_BRIDGE=1 VPP_REQUIRE_BINARIES=1 "$PY" -m pytest -q -rs tests py-gym/tests \
+VPP_REQUIRE_BRIDGE=1 VPP_REQUIRE_BINARIES=1 "$PY" -m pytest -q -rs --durations=15 tests py-gym/tests \
     --junitxml=target/pytest-report.xml
 "$PY" scripts/pytest-report.py target/pytest-report.xml
