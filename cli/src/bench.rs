@@ -146,15 +146,28 @@ pub fn schemes() -> Vec<(&'static str, SimOptions)> {
     vec![
         ("fine", SimOptions::fine()),
         ("default", SimOptions::default()),
-        // The default before issue 18 moved the muscles to the macro step: the before/after
-        // ratio of that change, measured side by side.
+        // The default's neighbours on the macro-step axis, measured side by side: the step of
+        // the default before the hip-rooted macro step (200 µs), and 1 ms (faster, within the
+        // gates on the default gait, but it loses a single-support phase of the non-IP gait).
         (
-            "muscles-fine-clock",
+            "short-macro-step",
             SimOptions {
                 scheme: Scheme::Multirate {
                     substeps: 10,
-                    muscle_substeps: 10,
+                    muscle_substeps: 1,
                 },
+                step: 200e-6,
+                ..SimOptions::default()
+            },
+        ),
+        (
+            "long-macro-step",
+            SimOptions {
+                scheme: Scheme::Multirate {
+                    substeps: 50,
+                    muscle_substeps: 4,
+                },
+                step: 1e-3,
                 ..SimOptions::default()
             },
         ),

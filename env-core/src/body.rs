@@ -16,6 +16,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::{BodyParams, GRAVITY};
 
+mod hip_frame;
+pub use hip_frame::HipFrame;
+
 /// Number of generalised coordinates (3 root + 6 revolute + 2 prismatic sheets, docs/model.md §1.1).
 pub const NQ: usize = 11;
 /// A generalised vector (coordinates, velocities, forces).

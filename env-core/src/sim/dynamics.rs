@@ -121,7 +121,20 @@ impl Plant {
         }
     }
 
-    fn rigid_thighs(&self) -> bool {
+    /// Thigh sheet force at compression `s` and rate `sd` (docs/model.md §1.3): `F = −k·s·(1 +
+    /// sgn(s)·ṡ/v_max)`, unclipped, with its damping −∂F/∂ṡ and stiffness −∂F/∂s (clipped at 0)
+    /// for the implicit solve.
+    pub(crate) fn sheet_law(&self, s: f64, sd: f64) -> (f64, f64, f64) {
+        let v = self.model.body.sheet_v_max;
+        let gate = 1.0 + s.signum() * sd / v;
+        (
+            -self.sheet_k * s * gate,
+            self.sheet_k * s.abs() / v,
+            (self.sheet_k * gate).max(0.0),
+        )
+    }
+
+    pub(crate) fn rigid_thighs(&self) -> bool {
         self.model.body.thigh == ThighModel::RigidThigh
     }
 }
@@ -141,7 +154,10 @@ pub struct Evaluation {
     pub stiffness: VecQ,
     /// The joint-limit part of `force`, `damping` and `stiffness` (the multirate scheme moves
     /// the limits onto its fine clock).
-    pub limit: LimitTerms,
+    pub limit: StiffTerms,
+    /// The thigh sheets' part of the same (the multirate scheme moves them onto its fine clock
+    /// too; zero for rigid thighs).
+    pub sheet: StiffTerms,
     /// Fibre velocities dl_ce/dt (m/s).
     pub lce_rate: [f64; NM],
     /// MTU forces (N).
@@ -154,10 +170,11 @@ pub struct Evaluation {
     pub contact_force: [Vector2<f64>; 4],
 }
 
-/// Joint-limit torques and their implicit-solve coefficients, per generalised coordinate.
+/// The generalised forces of a stiff one-coordinate law (joint limits, thigh sheets) and their
+/// implicit-solve coefficients, per generalised coordinate.
 #[derive(Clone, Debug, Default)]
-pub struct LimitTerms {
-    /// Limit torques (N m).
+pub struct StiffTerms {
+    /// Generalised forces (N m or N).
     pub force: VecQ,
     /// −∂torque/∂q̇.
     pub damping: VecQ,
@@ -228,7 +245,8 @@ impl Plant {
         let mut force = self.skeleton.gravity_minus_bias(&kin);
         let mut damping = VecQ::zeros();
         let mut stiffness = VecQ::zeros();
-        let mut limit = LimitTerms::default();
+        let mut limit = StiffTerms::default();
+        let mut sheet = StiffTerms::default();
 
         // Contact (docs/model.md §2).
         let mut contact_force = [Vector2::zeros(); 4];
@@ -288,16 +306,17 @@ impl Plant {
             }
         }
 
-        // Thigh sheets (docs/model.md §1.3): F = −k·s·(1 + sgn(s)·ṡ/v_max), unclipped.
         let mass = self.skeleton.mass_matrix(&kin);
         if !self.rigid_thighs() {
             for leg in Leg::BOTH {
                 let sc = leg.sheet();
-                let (s, sd) = (q[sc], qd[sc]);
-                let v = m.body.sheet_v_max;
-                force[sc] += -self.sheet_k * s * (1.0 + s.signum() * sd / v);
-                damping[sc] += self.sheet_k * s.abs() / v;
-                stiffness[sc] += (self.sheet_k * (1.0 + s.signum() * sd / v)).max(0.0);
+                let (f, d, k) = self.sheet_law(q[sc], qd[sc]);
+                force[sc] += f;
+                damping[sc] += d;
+                stiffness[sc] += k;
+                sheet.force[sc] = f;
+                sheet.damping[sc] = d;
+                sheet.stiffness[sc] = k;
             }
         }
         Evaluation {
@@ -307,6 +326,7 @@ impl Plant {
             damping,
             stiffness,
             limit,
+            sheet,
             lce_rate,
             mtu_force,
             mtu_length,

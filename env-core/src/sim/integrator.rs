@@ -6,15 +6,15 @@
 //! A single explicit rate must resolve them everywhere; linearising the contact kills them.
 //!
 //! [`Scheme::Multirate`] (the default of [`SimOptions`](super::SimOptions)) splits the rates
-//! instead: the skeleton advances with a macro step H (semi-implicit Euler, the thigh sheets
-//! implicit) and the muscles (their fibre-tendon dynamics are milliseconds slow: one step of H
-//! by default, optionally m substeps along a predicted MTU length path), and the contact points
-//! near the ground and the joints near a limit advance inside H on the fine clock h = H/n in
-//! *contact space*: their
-//! velocities respond to the nonlinear ground law through the inverse inertia `W = J A⁻¹ Jᵀ`
-//! frozen over H, and the stick/slide/touchdown events are handled at every substep boundary.
-//! The contact impulses then enter the macro update exactly, so the contact points end where the
-//! substeps took them (to first order in the change of J over H).
+//! instead: the skeleton advances with a macro step H (semi-implicit Euler in hip-rooted
+//! coordinates, [`HipFrame`]) and the muscles (their fibre-tendon dynamics are milliseconds
+//! slow: m substeps along a predicted MTU length path, 3 by default), and the contact points
+//! near the ground, the joints near a limit and the thigh sheets advance inside H on the fine
+//! clock h = H/n in *contact space*: their velocities respond to the nonlinear ground, limit and
+//! sheet laws through the inverse inertia `W = G A⁻¹ Gᵀ` frozen over H, and the
+//! stick/slide/touchdown events are handled at every substep boundary. The fast impulses then
+//! enter the macro update exactly, so the contact points end where the substeps took them (to
+//! first order in the change of G over H).
 
 use nalgebra::{SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
@@ -23,13 +23,13 @@ use super::dynamics::{
     derivative, limit_torque, locked_coordinates, q_of, qd_of, Evaluation, LockedSolver, Plant,
     StateVec, ACT, LCE, LIMITED, NM, QD,
 };
-use crate::body::{MatQ, Point, VecQ, NQ};
+use crate::body::{coord, HipFrame, Leg, MatQ, Point, VecQ, NQ};
 use crate::contact::{ContactPoint, FrictionTrigger, Ground};
 use crate::muscle::contraction_with;
 
 /// A fixed-step integration scheme; `SimOptions::step` is its (macro) step. The default scheme
-/// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 200 µs / 10
-/// substeps (docs/model.md §8.4).
+/// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 500 µs / 25
+/// contact substeps / 3 muscle substeps (docs/model.md §8.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Scheme {
@@ -40,19 +40,16 @@ pub enum Scheme {
     SemiImplicitEuler,
     /// Classical fourth-order Runge-Kutta, every force explicit: the reference oracle at ≤ 10 µs.
     Rk4,
-    /// Semi-implicit macro step for the skeleton and muscles, contact points and joint limits on
-    /// `substeps` fast substeps (see the module doc); the default at 200 µs / 10 contact
-    /// substeps, 1 muscle step. Measured against the RK4 reference (20 s walk, window 10-20 s,
-    /// `vpp bench`): speed −0.65 %, step length +0.11 %, stride time +0.58 % (docs/model.md
-    /// §8.5).
+    /// Semi-implicit macro step for the skeleton (in hip-rooted coordinates) and muscles,
+    /// contact points, joint limits and thigh sheets on `substeps` fast substeps (see the module
+    /// doc); the default at 500 µs / 25 contact substeps / 3 muscle substeps. Measured against
+    /// the RK4 reference (20 s walk, window 10-20 s, `vpp bench`) in docs/model.md §8.5.
     Multirate {
         /// Contact substeps per macro step.
         substeps: u32,
-        /// Muscle substeps per macro step (the fibres' explicit clock; default 1: the fibres
-        /// take the macro step). The muscles do not need the contacts' 20 µs: at 200 µs, one
-        /// muscle step instead of ten moved speed, step length and stride time by ≤ 0.1 % of
-        /// the reference and R² by 0.0014, and saved 30 % of the instructions (docs/model.md
-        /// §8.5).
+        /// Muscle substeps per macro step (the fibres' explicit clock; 1 if absent: the fibres
+        /// take the macro step). The muscles do not need the contacts' 20 µs: at 200 µs one
+        /// muscle step was enough, at 500 µs three are (docs/model.md §8.5).
         #[serde(default = "one_muscle_substep")]
         muscle_substeps: u32,
     },
@@ -186,8 +183,12 @@ fn activation_decay(plant: &Plant, h: f64) -> f64 {
     (-h / plant.model.muscles.tau).exp()
 }
 
-/// Fast-space rows: 2 per contact point (x, y), then one per limited joint coordinate.
-const NF: usize = 8 + 6;
+/// Fast-space rows: 2 per contact point (x, y), one per limited joint coordinate, one per thigh
+/// sheet.
+const NF: usize = 8 + 6 + 2;
+/// First row of the joint limits, then of the sheets.
+const LIMIT_ROWS: usize = 8;
+const SHEET_ROWS: usize = LIMIT_ROWS + 6;
 type Fast = SVector<f64, NF>;
 
 fn multirate(
@@ -202,47 +203,59 @@ fn multirate(
     let g = &plant.model.ground;
     let limits = &plant.model.limits;
     let (q, qd) = (q_of(x), qd_of(x));
+    let sheets = !plant.rigid_thighs();
 
-    // The slow part: everything but contact and joint limits, with the sheets implicit.
-    let mut slow_force = ev.force - ev.limit.force;
+    // The macro step runs in hip-rooted coordinates z (body::HipFrame): there the slow forces
+    // held over H change at the rate of the legs' own motion, not of the whole body about the
+    // swinging left ball. A force f of q is Pᵀ·f in z, and q̈ = P·z̈ + Ṗ·ż adds the ball's
+    // velocity-product term, which enters as the force −M·Ṗ·ż on the right-hand side.
+    let frame = HipFrame::at(&ev.kin);
+    let ball_bias = HipFrame::ball_bias(&ev.kin);
+    let (z, zd) = plant.skeleton.hip_rooted(&ev.kin, &q, &qd);
+    let in_z = |f: &VecQ| frame.force(&(f - ev.mass.fixed_columns::<2>(coord::X) * ball_bias));
+
+    // The slow part: everything but contact, joint limits and sheets.
+    let mut slow_force = ev.force - ev.limit.force - ev.sheet.force;
     for (k, p) in Point::CONTACTS.iter().enumerate() {
         slow_force -= ev.kin.jac(*p).transpose() * ev.contact_force[k];
     }
     let (solver, correction) = implicit_operator(
         plant,
         h,
-        &ev.mass,
-        &(ev.damping - ev.limit.damping),
-        &(ev.stiffness - ev.limit.stiffness),
-        &qd,
+        &frame.congruence(&ev.mass),
+        &(ev.damping - ev.limit.damping - ev.sheet.damping),
+        &(ev.stiffness - ev.limit.stiffness - ev.sheet.stiffness),
+        &zd,
     )?;
-    let mut dv_free = solver.solve(h * slow_force + correction);
+    let mut dv_free = solver.solve(h * in_z(&slow_force) + correction);
     let mut y = *x;
     if muscle_substeps == 1 {
         // One muscle step per macro step: the fibres step as in semi-implicit Euler and the
         // tendon forces stay at their start values, so no MTU length path is needed.
         muscles_euler_step(plant, h, x, ev, inputs.stimulation, &mut y);
     } else {
-        // Predict the end posture with every force at its start value (contact and limits too)
-        // for the MTU length path of the muscle substeps.
-        let q_pred = q + h * (qd + solver.solve(h * ev.force + correction));
+        // Predict the end posture with every force at its start value (contact, limits and
+        // sheets too) for the MTU length path of the muscle substeps; the muscles read only the
+        // joint coordinates, which z shares with q.
+        let z_pred = z + h * (zd + solver.solve(h * in_z(&ev.force) + correction));
         let mean_force_change = muscles_substepped(
             plant,
             h,
             muscle_substeps,
             x,
-            &q_pred,
+            &z_pred,
             ev,
             inputs.stimulation,
             &mut y,
         );
         if plant.subsystems.muscles {
+            // Joint torques are the same generalised force in z.
             dv_free += solver.solve(h * muscle_generalised_force(ev, &mean_force_change));
         }
     }
 
     // The fast rows that can act within this step: contact points near the ground, joints near
-    // a limit.
+    // a limit, and the sheets (stiff springs carrying the body weight, always).
     let contact_active: [bool; 4] = core::array::from_fn(|k| {
         let p = ev.kin.pos(Point::CONTACTS[k]);
         let v = ev.kin.vel(Point::CONTACTS[k]);
@@ -260,36 +273,35 @@ fn multirate(
     let mut gm = SMatrix::<f64, NF, NQ>::zeros();
     for k in (0..4).filter(|k| contact_active[*k]) {
         gm.fixed_rows_mut::<2>(2 * k)
-            .copy_from(ev.kin.jac(Point::CONTACTS[k]));
+            .copy_from(&frame.rows(ev.kin.jac(Point::CONTACTS[k])));
     }
+    // Joint and sheet coordinates are their own rows in z as in q.
     for i in (0..6).filter(|i| limit_active[*i]) {
-        gm[(8 + i, LIMITED[i])] = 1.0;
+        gm[(LIMIT_ROWS + i, LIMITED[i])] = 1.0;
     }
-    let active_rows: [bool; NF] = core::array::from_fn(|r| {
-        if r < 8 {
-            contact_active[r / 2]
-        } else {
-            limit_active[r - 8]
-        }
+    for leg in Leg::BOTH.iter().filter(|_| sheets) {
+        gm[(SHEET_ROWS + leg.index(), leg.sheet())] = 1.0;
+    }
+    let active_rows: [bool; NF] = core::array::from_fn(|r| match r {
+        r if r < LIMIT_ROWS => contact_active[r / 2],
+        r if r < SHEET_ROWS => limit_active[r - LIMIT_ROWS],
+        _ => sheets,
     });
-    // Fast-space inverse inertia G A⁻¹ Gᵀ (the inactive rows of G are zero).
+    // Fast-space inverse inertia G A⁻¹ Gᵀ (the inactive rows of G are zero, and so are those
+    // of W and of the kicks: the dense product W·f below needs no row list).
     let fast = solver.row_space(&gm, &active_rows);
     let w = &fast.w;
-    // The active rows in order: W·f over them alone is W·f, since f and W vanish elsewhere.
-    let mut active = [0; NF];
-    let mut n_active = 0;
-    for r in (0..NF).filter(|r| active_rows[*r]) {
-        active[n_active] = r;
-        n_active += 1;
-    }
-    let active = &active[..n_active];
 
     // Fast substeps (semi-implicit Euler in fast space, events at substep boundaries).
     let hs = h / f64::from(substeps);
     let mut pos: [Vector2<f64>; 4] = Point::CONTACTS.map(|p| ev.kin.pos(p));
     let mut vel: [Vector2<f64>; 4] = Point::CONTACTS.map(|p| ev.kin.vel(p));
+    // J̇ż of the contact points in z: their J̇q̇ plus the ball's term (every point moves with it).
+    let bias: [Vector2<f64>; 4] = Point::CONTACTS.map(|p| ev.kin.bias[p as usize] + ball_bias);
     let mut angle: [f64; 6] = LIMITED.map(|c| q[c]);
     let mut rate: [f64; 6] = LIMITED.map(|c| qd[c]);
+    let mut sheet: [f64; 2] = Leg::BOTH.map(|leg| q[leg.sheet()]);
+    let mut sheet_rate: [f64; 2] = Leg::BOTH.map(|leg| qd[leg.sheet()]);
     let kick_per_substep = (gm * dv_free) / f64::from(substeps);
     let (mut impulse, mut position_impulse) = (Fast::zeros(), Fast::zeros());
     for j in 0..substeps {
@@ -305,46 +317,48 @@ fn multirate(
         }
         for i in (0..6).filter(|i| limit_active[*i]) {
             let (low, up) = plant.limit_bounds(LIMITED[i]);
-            f[8 + i] = limit_torque(angle[i], rate[i], low, up, limits).0;
+            f[LIMIT_ROWS + i] = limit_torque(angle[i], rate[i], low, up, limits).0;
+        }
+        for i in (0..2).filter(|_| sheets) {
+            f[SHEET_ROWS + i] = plant.sheet_law(sheet[i], sheet_rate[i]).0;
         }
         impulse += hs * f;
         position_impulse += (hs * (h - f64::from(j) * hs)) * f;
         // The slow forces act over the whole step, as they do in continuous time: a kick at the
         // start would swing the contact velocity by ~1 cm/s against a law with v_max = 3 cm/s.
-        let mut du = Fast::zeros();
-        for &r in active {
-            let wf: f64 = active.iter().map(|&c| w[(r, c)] * f[c]).sum();
-            du[r] = hs * wf + kick_per_substep[r];
-        }
+        let du = hs * (w * f) + kick_per_substep;
         for k in (0..4).filter(|k| contact_active[*k]) {
-            // J̇q̇: the point accelerates with the posture even at constant q̇ (the macro step
-            // sees the same change through J(q') at its end).
-            vel[k] += Vector2::new(du[2 * k], du[2 * k + 1])
-                + hs * ev.kin.bias[Point::CONTACTS[k] as usize];
+            // J̇ż: the point accelerates with the posture even at constant ż (the macro step
+            // sees the same change through the posture at its end).
+            vel[k] += Vector2::new(du[2 * k], du[2 * k + 1]) + hs * bias[k];
             pos[k] += hs * vel[k];
         }
         for i in (0..6).filter(|i| limit_active[*i]) {
-            rate[i] += du[8 + i];
+            rate[i] += du[LIMIT_ROWS + i];
             angle[i] += hs * rate[i];
+        }
+        for i in (0..2).filter(|_| sheets) {
+            sheet_rate[i] += du[SHEET_ROWS + i];
+            sheet[i] += hs * sheet_rate[i];
         }
     }
 
-    // Macro update with the exact fast impulses: G·Δq reproduces the substep path.
+    // Macro update with the exact fast impulses: G·Δz reproduces the substep path.
     // With the slow velocity change spread evenly over n substeps, the positions see a fraction
     // (n + 1)/(2n) of it (1 for n = 1: semi-implicit Euler).
     let n = f64::from(substeps);
-    y.fixed_rows_mut::<NQ>(QD)
-        .copy_from(&(qd + dv_free + fast.solve(&impulse)));
-    y.fixed_rows_mut::<NQ>(0).copy_from(
-        &(q + h * qd + (h * (n + 1.0) / (2.0 * n)) * dv_free + fast.solve(&position_impulse)),
-    );
+    let zd_new = zd + dv_free + fast.solve(&impulse);
+    let z_new = z + h * zd + (h * (n + 1.0) / (2.0 * n)) * dv_free + fast.solve(&position_impulse);
+    let (q_new, qd_new) = plant.skeleton.ball_rooted(&z_new, &zd_new);
+    y.fixed_rows_mut::<NQ>(QD).copy_from(&qd_new);
+    y.fixed_rows_mut::<NQ>(0).copy_from(&q_new);
     Some(y)
 }
 
 /// Generalised force of per-muscle force changes `df` at the geometry of the evaluation.
 fn muscle_generalised_force(ev: &Evaluation, df: &[f64; NM]) -> VecQ {
     let mut f = VecQ::zeros();
-    for leg in crate::body::Leg::BOTH {
+    for leg in Leg::BOTH {
         let i = leg.index();
         let dfl: [f64; 7] = core::array::from_fn(|m| df[i * 7 + m]);
         let torque = crate::muscle::joint_torques(&ev.geometry[i], &dfl);
@@ -375,8 +389,8 @@ fn muscles_substepped(
     y: &mut StateVec,
 ) -> [f64; NM] {
     let mp = &plant.model.muscles;
-    let end_length: [[f64; 7]; 2] = crate::body::Leg::BOTH
-        .map(|leg| crate::muscle::leg_geometry(mp, leg.joints().map(|j| q_end[j])).length);
+    let end_length: [[f64; 7]; 2] =
+        Leg::BOTH.map(|leg| crate::muscle::leg_geometry(mp, leg.joints().map(|j| q_end[j])).length);
     let hs = h / f64::from(substeps);
     let decay = activation_decay(plant, hs);
     let mut change = [0.0; NM];

@@ -89,14 +89,23 @@ impl Default for FallCriteria {
     }
 }
 
+/// The default scheme: multirate with 25 contact substeps (20 µs, the contacts' converged
+/// clock, docs/model.md §8.5) and 3 muscle substeps per macro step.
+const MULTIRATE: Scheme = Scheme::Multirate {
+    substeps: 25,
+    muscle_substeps: 3,
+};
+/// The default macro step (s): the longest at which the default and the committed gaits pass
+/// every fidelity gate with margin (1 ms lost a single-support phase of the non-IP gait).
+const MULTIRATE_STEP: f64 = 500e-6;
+
 /// Options of a simulation run (everything that is not a model parameter).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimOptions {
-    /// Integration scheme. Default: multirate, 200 µs macro steps with 10 fast contact substeps
-    /// and one muscle step (within 0.7 % of the reference on speed, step length and stride time,
-    /// 0.002 on R² and the collision fraction; 6x faster than [`SimOptions::fine`] in `vpp
-    /// bench`).
+    /// Integration scheme. Default: multirate, 500 µs macro steps with 25 fast contact substeps
+    /// and 3 muscle substeps ([`SimOptions::multirate`]: within 0.4 % of the reference on speed,
+    /// step length and stride time and 0.003 on R² and the collision fraction in `vpp bench`).
     pub scheme: Scheme,
     /// Integration (macro) step (s). Semi-implicit Euler needs 20 µs (docs/model.md §8: 30 µs already
     /// walks a wrong gait); the multirate scheme keeps 20 µs only for its fast substeps.
@@ -116,11 +125,8 @@ pub struct SimOptions {
 impl Default for SimOptions {
     fn default() -> Self {
         Self {
-            scheme: Scheme::Multirate {
-                substeps: 10,
-                muscle_substeps: 1,
-            },
-            step: 200e-6,
+            scheme: MULTIRATE,
+            step: MULTIRATE_STEP,
             record_interval: Some(1e-3),
             terrain: Terrain::Flat,
             friction_trigger: FrictionTrigger::Level,
@@ -149,22 +155,19 @@ impl SimOptions {
         }
     }
 
-    /// The multirate scheme: 200 µs macro steps, 10 fast contact substeps of 20 µs, one muscle
-    /// step.
+    /// The multirate scheme (the default): 500 µs macro steps, 25 fast contact substeps of
+    /// 20 µs, 3 muscle substeps (docs/model.md §8.4-§8.5).
     pub fn multirate() -> Self {
         Self {
-            scheme: Scheme::Multirate {
-                substeps: 10,
-                muscle_substeps: 1,
-            },
-            step: 200e-6,
+            scheme: MULTIRATE,
+            step: MULTIRATE_STEP,
             ..Self::default()
         }
     }
 
     /// How much the delay lines are shortened to take back the mean latency of holding the
-    /// stimulations over a step: half a macro step for the multirate scheme (its 200 µs hold
-    /// would add 100 µs to every reflex loop and slowed the gait by 0.4 %), none for the
+    /// stimulations over a step: half a macro step for the multirate scheme (a 200 µs hold
+    /// added 100 µs to every reflex loop and slowed the gait by 0.4 %), none for the
     /// fine-clock schemes, whose delays the start-up checks of docs/model.md §11 verify to the step.
     pub fn hold_compensation(&self) -> f64 {
         match self.scheme {
