@@ -146,17 +146,17 @@ pub fn schemes() -> Vec<(&'static str, SimOptions)> {
     vec![
         ("fine", SimOptions::fine()),
         ("default", SimOptions::default()),
-        // The default's neighbours on the macro-step axis, measured side by side: the step of
-        // the default before the hip-rooted macro step (200 µs), and 1 ms (faster, within the
-        // gates on the default gait, but it loses a single-support phase of the non-IP gait).
+        // The default's neighbours, measured side by side: its contact clock at the 20 µs
+        // that the explicit ground damping needed, and a 1 ms macro step (cheaper, inside the
+        // gates on the default gait; the IP gait loses one stride's single support there, as
+        // it does under the RK4 reference).
         (
-            "short-macro-step",
+            "contact-clock-20us",
             SimOptions {
                 scheme: Scheme::Multirate {
-                    substeps: 10,
-                    muscle_substeps: 1,
+                    substeps: 25,
+                    muscle_substeps: 3,
                 },
-                step: 200e-6,
                 ..SimOptions::default()
             },
         ),
@@ -164,8 +164,8 @@ pub fn schemes() -> Vec<(&'static str, SimOptions)> {
             "long-macro-step",
             SimOptions {
                 scheme: Scheme::Multirate {
-                    substeps: 50,
-                    muscle_substeps: 4,
+                    substeps: 20,
+                    muscle_substeps: 8,
                 },
                 step: 1e-3,
                 ..SimOptions::default()

@@ -92,6 +92,17 @@ pub fn vertical_force(g: &GroundParams, penetration: f64, vy: f64) -> f64 {
     g.k_y * penetration * (1.0 - vy / g.v_y_max).max(0.0)
 }
 
+/// The vertical law at penetration δ as a spring and a damper, `F_y = max(0, s − c·ẏ)` with
+/// `s = k·δ` and `c = k·δ/v_max` ((0, 0) above the ground): the form in which the multirate
+/// substeps take the damping implicitly (docs/model.md §8.4).
+pub fn vertical_spring_damper(g: &GroundParams, penetration: f64) -> (f64, f64) {
+    if penetration <= 0.0 {
+        return (0.0, 0.0);
+    }
+    let spring = g.k_y * penetration;
+    (spring, spring / g.v_y_max)
+}
+
 /// Stiction spring force `−k·Δx·(1 + sgn(Δx)·ẋ/v_max)`, applied only while `F_y > 0` (unclipped).
 pub fn stick_force(g: &GroundParams, dx: f64, vx: f64, fy: f64) -> f64 {
     if fy <= 0.0 {
@@ -213,6 +224,25 @@ mod tests {
     /// One discrete update of `c` on flat ground with default constants.
     fn at(c: &mut ContactPoint, trigger: FrictionTrigger, p: Vector2<f64>, v: Vector2<f64>) {
         c.update(&g(), &Ground::FLAT, trigger, p, v)
+    }
+
+    #[test]
+    fn the_spring_damper_form_is_the_vertical_law() {
+        let g = g();
+        for (pen, vy) in [
+            (0.01, 0.0),
+            (0.003, -0.02),
+            (0.002, 0.01),
+            (0.004, 0.05),
+            (-0.01, -1.0),
+        ] {
+            let (s, c) = vertical_spring_damper(&g, pen);
+            let law = vertical_force(&g, pen, vy);
+            assert!(
+                ((s - c * vy).max(0.0) - law).abs() < 1e-9 * (1.0 + law),
+                "{pen} {vy}"
+            );
+        }
     }
 
     #[test]

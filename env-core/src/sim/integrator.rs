@@ -4,6 +4,8 @@
 //! effective vertical mass of about 0.2 kg against a heavily damped ground (time constant
 //! ≈ 15 µs), and each touchdown has stick-slip cycles on a 10-60 µs scale that shape the gait.
 //! A single explicit rate must resolve them everywhere; linearising the contact kills them.
+//! What sets that rate is the ground's damping (`k·δ/v_max`), not its springs or the stick-slip
+//! events: taken implicitly on its own, it lets the contact clock run at 50 µs.
 //!
 //! [`Scheme::Multirate`] (the default of [`SimOptions`](super::SimOptions)) splits the rates
 //! instead: the skeleton advances with a macro step H (semi-implicit Euler in hip-rooted
@@ -11,8 +13,9 @@
 //! slow: m substeps along a predicted MTU length path, 3 by default), and the contact points
 //! near the ground, the joints near a limit and the thigh sheets advance inside H on the fine
 //! clock h = H/n in *contact space*: their velocities respond to the nonlinear ground, limit and
-//! sheet laws through the inverse inertia `W = G A⁻¹ Gᵀ` frozen over H, and the
-//! stick/slide/touchdown events are handled at every substep boundary. The fast impulses then
+//! sheet laws through the inverse inertia `W = G A⁻¹ Gᵀ` frozen over H (the vertical ground
+//! damping implicitly, the rest explicitly), and the stick/slide/touchdown events are handled at
+//! every substep boundary. The fast impulses then
 //! enter the macro update exactly, so the contact points end where the substeps took them (to
 //! first order in the change of G over H).
 
@@ -24,11 +27,11 @@ use super::dynamics::{
     StateVec, ACT, LCE, LIMITED, NM, QD,
 };
 use crate::body::{coord, HipFrame, Leg, MatQ, Point, VecQ, NQ};
-use crate::contact::{ContactPoint, FrictionTrigger, Ground};
+use crate::contact::{vertical_spring_damper, ContactPoint, FrictionTrigger, Ground};
 use crate::muscle::contraction_with;
 
 /// A fixed-step integration scheme; `SimOptions::step` is its (macro) step. The default scheme
-/// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 500 µs / 25
+/// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 500 µs / 10
 /// contact substeps / 3 muscle substeps (docs/model.md §8.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -42,7 +45,7 @@ pub enum Scheme {
     Rk4,
     /// Semi-implicit macro step for the skeleton (in hip-rooted coordinates) and muscles,
     /// contact points, joint limits and thigh sheets on `substeps` fast substeps (see the module
-    /// doc); the default at 500 µs / 25 contact substeps / 3 muscle substeps. Measured against
+    /// doc); the default at 500 µs / 10 contact substeps / 3 muscle substeps. Measured against
     /// the RK4 reference (20 s walk, window 10-20 s, `vpp bench`) in docs/model.md §8.5.
     Multirate {
         /// Contact substeps per macro step.
@@ -322,11 +325,23 @@ fn multirate(
         for i in (0..2).filter(|_| sheets) {
             f[SHEET_ROWS + i] = plant.sheet_law(sheet[i], sheet_rate[i]).0;
         }
-        impulse += hs * f;
-        position_impulse += (hs * (h - f64::from(j) * hs)) * f;
+        // The ground's damping is what needs a fine explicit clock (its time constant is
+        // ≈ 15 µs on the ball alone): take it implicitly, the springs explicitly.
+        let mut damped = DampedRows::default();
+        let pushing: [bool; 4] = core::array::from_fn(|k| contact_active[k] && f[2 * k + 1] > 0.0);
+        for k in (0..4).filter(|k| pushing[*k]) {
+            let (spring, damping) =
+                vertical_spring_damper(g, inputs.ground.height(pos[k].x) - pos[k].y);
+            f[2 * k + 1] = spring;
+            damped.push(k, damping);
+        }
         // The slow forces act over the whole step, as they do in continuous time: a kick at the
         // start would swing the contact velocity by ~1 cm/s against a law with v_max = 3 cm/s.
-        let du = hs * (w * f) + kick_per_substep;
+        let mut du = hs * (w * f) + kick_per_substep;
+        let free_vy: [f64; 4] = core::array::from_fn(|k| vel[k].y + du[2 * k + 1] + hs * bias[k].y);
+        damped.apply(w, hs, &free_vy, &mut f, &mut du)?;
+        impulse += hs * f;
+        position_impulse += (hs * (h - f64::from(j) * hs)) * f;
         for k in (0..4).filter(|k| contact_active[*k]) {
             // J̇ż: the point accelerates with the posture even at constant ż (the macro step
             // sees the same change through the posture at its end).
@@ -353,6 +368,73 @@ fn multirate(
     y.fixed_rows_mut::<NQ>(QD).copy_from(&qd_new);
     y.fixed_rows_mut::<NQ>(0).copy_from(&q_new);
     Some(y)
+}
+
+/// The contact points whose vertical ground damping a fast substep takes implicitly: the
+/// points that penetrate with the law pushing at the start of the substep.
+#[derive(Default)]
+struct DampedRows {
+    point: [usize; 4],
+    damping: [f64; 4],
+    n: usize,
+}
+
+impl DampedRows {
+    fn push(&mut self, point: usize, damping: f64) {
+        self.point[self.n] = point;
+        self.damping[self.n] = damping;
+        self.n += 1;
+    }
+
+    fn remove(&mut self, i: usize) {
+        self.n -= 1;
+        self.point[i] = self.point[self.n];
+        self.damping[i] = self.damping[self.n];
+    }
+
+    /// Solve `v = v_free − h·W_VV·C·v` for the end vertical velocities v of the damped points,
+    /// where `v_free` is where the springs and every other force take them (`free_vy`, per
+    /// point). `f` holds the springs on those rows and `du` their velocity change; both gain
+    /// the damping forces `−C·v`. The law only pushes (`F_y = max(0, s − c·v)`): a point whose
+    /// solution would pull is released (no force at all this substep) and the rest solved again.
+    /// `None` if the system is singular (it is not for a positive definite W).
+    fn apply(
+        &mut self,
+        w: &SMatrix<f64, NF, NF>,
+        hs: f64,
+        free_vy: &[f64; 4],
+        f: &mut Fast,
+        du: &mut Fast,
+    ) -> Option<()> {
+        let row = |k: usize| 2 * k + 1;
+        while self.n > 0 {
+            // The unused part stays the identity with a zero right-hand side.
+            let mut m = SMatrix::<f64, 4, 4>::identity();
+            let mut rhs = SVector::<f64, 4>::zeros();
+            for i in 0..self.n {
+                rhs[i] = free_vy[self.point[i]];
+                for j in 0..self.n {
+                    m[(i, j)] += hs * w[(row(self.point[i]), row(self.point[j]))] * self.damping[j];
+                }
+            }
+            let v = m.lu().solve(&rhs)?;
+            if let Some(i) = (0..self.n).find(|&i| f[row(self.point[i])] < self.damping[i] * v[i]) {
+                let r = row(self.point[i]);
+                *du -= hs * w.column(r) * f[r];
+                f[r] = 0.0;
+                self.remove(i);
+                continue;
+            }
+            for i in 0..self.n {
+                let r = row(self.point[i]);
+                let damping_force = -self.damping[i] * v[i];
+                f[r] += damping_force;
+                *du += hs * w.column(r) * damping_force;
+            }
+            return Some(());
+        }
+        Some(())
+    }
 }
 
 /// Generalised force of per-muscle force changes `df` at the geometry of the evaluation.

@@ -89,10 +89,10 @@ impl Default for FallCriteria {
     }
 }
 
-/// The default scheme: multirate with 25 contact substeps (20 µs, the contacts' converged
-/// clock, docs/model.md §8.5) and 3 muscle substeps per macro step.
+/// The default scheme: multirate with 10 contact substeps (50 µs: with the ground's damping
+/// implicit in the substeps, docs/model.md §8.4-§8.5) and 3 muscle substeps per macro step.
 const MULTIRATE: Scheme = Scheme::Multirate {
-    substeps: 25,
+    substeps: 10,
     muscle_substeps: 3,
 };
 /// The default macro step (s): the longest at which the default and the committed gaits pass
@@ -103,12 +103,12 @@ const MULTIRATE_STEP: f64 = 500e-6;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimOptions {
-    /// Integration scheme. Default: multirate, 500 µs macro steps with 25 fast contact substeps
-    /// and 3 muscle substeps ([`SimOptions::multirate`]: within 0.4 % of the reference on speed,
-    /// step length and stride time and 0.003 on R² and the collision fraction in `vpp bench`).
+    /// Integration scheme. Default: multirate, 500 µs macro steps with 10 fast contact substeps
+    /// and 3 muscle substeps ([`SimOptions::multirate`]; its errors against the reference are
+    /// in docs/model.md §8.5 and `vpp bench`).
     pub scheme: Scheme,
     /// Integration (macro) step (s). Semi-implicit Euler needs 20 µs (docs/model.md §8: 30 µs already
-    /// walks a wrong gait); the multirate scheme keeps 20 µs only for its fast substeps.
+    /// walks a wrong gait); the multirate scheme needs a fine clock only for its fast substeps.
     pub step: f64,
     /// Trajectory sampling interval (s); `None` records nothing.
     pub record_interval: Option<f64>,
@@ -155,8 +155,8 @@ impl SimOptions {
         }
     }
 
-    /// The multirate scheme (the default): 500 µs macro steps, 25 fast contact substeps of
-    /// 20 µs, 3 muscle substeps (docs/model.md §8.4-§8.5).
+    /// The multirate scheme (the default): 500 µs macro steps, 10 fast contact substeps of
+    /// 50 µs, 3 muscle substeps (docs/model.md §8.4-§8.5).
     pub fn multirate() -> Self {
         Self {
             scheme: MULTIRATE,
