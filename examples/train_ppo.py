@@ -285,7 +285,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.score_only:
         made = json.loads((args.init / "score.json").read_text())
         train_seconds = made["train_seconds"]
-        command = f"{made['command']} && {command}"
+        # The command that trained the policy, then this scoring: an earlier re-scoring of the
+        # same policy is replaced, not chained (a policy re-scored twice was trained once).
+        trained = [part for part in made["command"].split(" && ") if "--score-only" not in shlex.split(part)]
+        command = " && ".join([*trained, command])
     else:
         remaining = max(args.timesteps - model.num_timesteps, 0)
         model.learn(total_timesteps=remaining, callback=CallbackList([gait, progress]),

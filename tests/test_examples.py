@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import shutil
 import socket
 import subprocess
 import sys
@@ -108,3 +109,14 @@ def test_train_ppo_keep_best_scores_the_best_validated_policy(tmp_path: Path) ->
                              for f in ("model.zip", "best.zip", "final.zip"))
     assert all(torch.equal(kept[k], best_zip[k]) for k in kept)
     assert not all(torch.equal(kept[k], final[k]) for k in kept)
+
+    # Re-scoring a re-scored policy (a results/rl directory: the model beside the score.json of
+    # its last scoring) records the training command and the last scoring only.
+    init = out
+    for again in ("rescore1", "rescore2"):
+        run([sys.executable, ROOT / "examples/train_ppo.py", "--task", "speed", "--init", init, "--score-only",
+             "--test-seeds", "1", "--out", tmp_path / again], timeout=600)
+        init = tmp_path / again
+        shutil.copy(out / "model.zip", init / "model.zip")
+    parts = json.loads((init / "score.json").read_text())["command"].split(" && ")
+    assert len(parts) == 2 and "--score-only" not in parts[0] and str(init) in parts[1], parts
