@@ -15,9 +15,8 @@
 //! clock h = H/n in *contact space*: their velocities respond to the nonlinear ground, limit and
 //! sheet laws through the inverse inertia `W = G A⁻¹ Gᵀ` frozen over H (the vertical ground
 //! damping implicitly, the rest explicitly), and the stick/slide/touchdown events are handled at
-//! every substep boundary. The fast impulses then
-//! enter the macro update exactly, so the contact points end where the substeps took them (to
-//! first order in the change of G over H).
+//! every substep boundary. The fast impulses then enter the macro update exactly, so the contact
+//! points end where the substeps took them (to first order in the change of G over H).
 
 use nalgebra::{SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
@@ -51,8 +50,8 @@ pub enum Scheme {
         /// Contact substeps per macro step.
         substeps: u32,
         /// Muscle substeps per macro step (the fibres' explicit clock; 1 if absent: the fibres
-        /// take the macro step). The muscles do not need the contacts' 20 µs: at 200 µs one
-        /// muscle step was enough, at 500 µs three are (docs/model.md §8.5).
+        /// take the macro step). The muscles do not need the contact clock: at 200 µs one muscle
+        /// step was enough, at 500 µs three are (docs/model.md §8.5).
         #[serde(default = "one_muscle_substep")]
         muscle_substeps: u32,
     },
@@ -451,9 +450,10 @@ fn muscle_generalised_force(ev: &Evaluation, df: &[f64; NM]) -> VecQ {
     f
 }
 
-/// Muscles on the fine clock: activation and fibre length by forward Euler over `substeps`
+/// Muscles on their own clock: activation and fibre length by forward Euler over `substeps`
 /// substeps, with the MTU length moving linearly from its value at the start of the step to its
-/// value at the predicted end posture `q_end`. Writes the new activations and fibre lengths into
+/// value at the predicted end posture `q_end` (only its joint coordinates are read, so either
+/// root works). Writes the new activations and fibre lengths into
 /// `y` and returns the mean tendon force over the step minus the force at its start (N).
 ///
 /// The fibres must not be stepped implicitly: on the steep eccentric branch of the inverse
