@@ -182,7 +182,10 @@ fn debug_of(
 
 #[test]
 fn a_server_killed_mid_generation_loses_its_share_to_the_other() {
-    let config = short_run();
+    // Walks long enough that s1 is still on its share when it is killed 300 ms in, however fast
+    // the engine gets (two 10 s walks took less than that once the default scheme sped up).
+    let mut config = short_run();
+    config.objective.sim_seconds = 60.0;
     let base = Model::default();
     let models = candidates();
     let batch = CandidateBatch {
@@ -204,7 +207,7 @@ fn a_server_killed_mid_generation_loses_its_share_to_the_other() {
     );
     let remote = std::thread::scope(|scope| {
         let walk = scope.spawn(|| farm.evaluate(&batch));
-        // Each share is two 10 s walks (seconds of work): s1 is killed while walking its own.
+        // Each share is two 60 s walks (seconds of work): s1 is killed while walking its own.
         std::thread::sleep(Duration::from_millis(300));
         let _ = b.0.kill();
         let _ = b.0.wait();
