@@ -201,6 +201,30 @@ struct Step {
 }
 
 /// The nonzero entries (coordinate, ±1) of one row ∂γ/∂q, and how many there are.
+impl Term {
+    /// The term's length and its rate: constant, or affine in a sheet coordinate.
+    fn length_and_rate(&self, q: &VecQ, qd: &VecQ) -> (f64, f64) {
+        match self.sheet {
+            Some((s, coef)) => (self.length + coef * q[s], coef * qd[s]),
+            None => (self.length, 0.0),
+        }
+    }
+}
+
+/// The absolute angles γ of [`ANGLE_CHAIN`] and their rates at (q, q̇).
+fn absolute_angles(q: &VecQ, qd: &VecQ) -> ([f64; N_ANGLES], [f64; N_ANGLES]) {
+    let mut gamma = [0.0; N_ANGLES];
+    let mut gamma_dot = [0.0; N_ANGLES];
+    let (mut g, mut gd) = (0.0, 0.0);
+    for (k, (c, sign)) in ANGLE_CHAIN.iter().enumerate() {
+        g += sign * q[*c];
+        gd += sign * qd[*c];
+        gamma[k] = g;
+        gamma_dot[k] = gd;
+    }
+    (gamma, gamma_dot)
+}
+
 type AngleRow = ([(usize, f64); N_ANGLES], usize);
 
 /// Geometry and inertia of the skeleton, derived once from [`BodyParams`].
@@ -405,15 +429,7 @@ impl Skeleton {
 
     /// Positions, velocities, Jacobians and bias accelerations of every named point at (q, q̇).
     pub fn kinematics(&self, q: &VecQ, qd: &VecQ) -> Kinematics {
-        let mut gamma = [0.0; N_ANGLES];
-        let mut gamma_dot = [0.0; N_ANGLES];
-        let (mut g, mut gd) = (0.0, 0.0);
-        for (k, (c, sign)) in ANGLE_CHAIN.iter().enumerate() {
-            g += sign * q[*c];
-            gd += sign * qd[*c];
-            gamma[k] = g;
-            gamma_dot[k] = gd;
-        }
+        let (gamma, gamma_dot) = absolute_angles(q, qd);
         let dir: [Vector2<f64>; N_ANGLES] =
             core::array::from_fn(|k| Vector2::new(gamma[k].cos(), gamma[k].sin()));
         let root = Vector2::new(q[coord::X], q[coord::Y]);
@@ -446,14 +462,11 @@ impl Skeleton {
                 let e = dir[a];
                 let e_perp = Vector2::new(-e.y, e.x);
                 let jac = &mut kin.jac[i];
-                let (c, c_dot) = match term.sheet {
-                    Some((s, coef)) => {
-                        jac[(0, s)] += coef * e.x;
-                        jac[(1, s)] += coef * e.y;
-                        (term.length + coef * q[s], coef * qd[s])
-                    }
-                    None => (term.length, 0.0),
-                };
+                if let Some((s, coef)) = term.sheet {
+                    jac[(0, s)] += coef * e.x;
+                    jac[(1, s)] += coef * e.y;
+                }
+                let (c, c_dot) = term.length_and_rate(q, qd);
                 let w = gamma_dot[a];
                 kin.pos[i] += c * e;
                 kin.vel[i] += c_dot * e + (c * w) * e_perp;

@@ -16,7 +16,9 @@
 
 use nalgebra::{SMatrix, Vector2};
 
-use super::{coord, Angle, Kinematics, MatQ, Point, Skeleton, VecQ, ANGLE_CHAIN, NQ};
+use super::{
+    absolute_angles, coord, Angle, Kinematics, MatQ, Point, Skeleton, VecQ, ANGLE_CHAIN, NQ,
+};
 
 /// The root slots of `q` and `z`: (x, y, angle).
 const ROOT: [usize; 3] = [coord::X, coord::Y, coord::FOOT_L];
@@ -97,11 +99,9 @@ impl HipFrame {
     pub fn ball_bias(kin: &Kinematics) -> Vector2<f64> {
         -kin.bias[Point::Hip as usize]
     }
-}
 
-impl Skeleton {
-    /// `(z, ż)` of the state whose kinematics is `kin`.
-    pub fn hip_rooted(&self, kin: &Kinematics, q: &VecQ, qd: &VecQ) -> (VecQ, VecQ) {
+    /// `(z, ż)` of the state `(q, q̇)` whose kinematics is `kin`.
+    pub fn hip_rooted(kin: &Kinematics, q: &VecQ, qd: &VecQ) -> (VecQ, VecQ) {
         let (mut z, mut zd) = (*q, *qd);
         let (hip, hip_vel) = (kin.pos(Point::Hip), kin.vel(Point::Hip));
         let hat = Angle::Hat as usize;
@@ -115,7 +115,9 @@ impl Skeleton {
         }
         (z, zd)
     }
+}
 
+impl Skeleton {
     /// `(q, q̇)` of hip-rooted `(z, ż)`: γ_F from γ_H and the left joints, the ball as the hip
     /// minus the left leg's chain at the new posture.
     pub fn ball_rooted(&self, z: &VecQ, zd: &VecQ) -> (VecQ, VecQ) {
@@ -135,22 +137,15 @@ impl Skeleton {
     /// the terms of its chain alone, without the whole [`Skeleton::kinematics`].
     fn chain_from_root(&self, point: Point, q: &VecQ, qd: &VecQ) -> (Vector2<f64>, Vector2<f64>) {
         let def = &self.points[point as usize];
+        let (gamma, gamma_dot) = absolute_angles(q, qd);
         let (mut pos, mut vel) = (Vector2::zeros(), Vector2::zeros());
         for term in &def.terms[..def.len] {
             let a = term.angle as usize;
-            let (gamma, gamma_dot) = ANGLE_CHAIN[..=a]
-                .iter()
-                .fold((0.0, 0.0), |(g, gd), (c, s)| {
-                    (g + s * q[*c], gd + s * qd[*c])
-                });
-            let e = Vector2::new(gamma.cos(), gamma.sin());
+            let e = Vector2::new(gamma[a].cos(), gamma[a].sin());
             let e_perp = Vector2::new(-e.y, e.x);
-            let (c, c_dot) = match term.sheet {
-                Some((s, coef)) => (term.length + coef * q[s], coef * qd[s]),
-                None => (term.length, 0.0),
-            };
+            let (c, c_dot) = term.length_and_rate(q, qd);
             pos += c * e;
-            vel += c_dot * e + (c * gamma_dot) * e_perp;
+            vel += c_dot * e + (c * gamma_dot[a]) * e_perp;
         }
         (pos, vel)
     }
@@ -179,7 +174,7 @@ mod tests {
     fn hip_rooted_coordinates_map_back_to_the_same_state() {
         let (sk, q, qd) = state();
         let kin = sk.kinematics(&q, &qd);
-        let (z, zd) = sk.hip_rooted(&kin, &q, &qd);
+        let (z, zd) = HipFrame::hip_rooted(&kin, &q, &qd);
         assert!(
             (z[coord::X] - q[coord::X]).abs() > 0.05,
             "the root moved to the hip"
@@ -194,7 +189,7 @@ mod tests {
         let (sk, q, qd) = state();
         let kin = sk.kinematics(&q, &qd);
         let frame = HipFrame::at(&kin);
-        let (z, zd) = sk.hip_rooted(&kin, &q, &qd);
+        let (z, zd) = HipFrame::hip_rooted(&kin, &q, &qd);
         let eps = 1e-7;
         for c in 0..NQ {
             let mut zp = z;
@@ -242,7 +237,7 @@ mod tests {
         // q̈ = P z̈ + Ṗ ż: with z̈ = 0 along the motion, the ball's acceleration is Ṗ ż.
         let (sk, q, qd) = state();
         let kin = sk.kinematics(&q, &qd);
-        let (z, zd) = sk.hip_rooted(&kin, &q, &qd);
+        let (z, zd) = HipFrame::hip_rooted(&kin, &q, &qd);
         let dt = 1e-6;
         let (_, qd_plus) = sk.ball_rooted(&(z + dt * zd), &zd);
         let (_, qd_minus) = sk.ball_rooted(&(z - dt * zd), &zd);

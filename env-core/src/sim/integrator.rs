@@ -213,7 +213,7 @@ fn multirate(
     // velocity-product term, which enters as the force −M·Ṗ·ż on the right-hand side.
     let frame = HipFrame::at(&ev.kin);
     let ball_bias = HipFrame::ball_bias(&ev.kin);
-    let (z, zd) = plant.skeleton.hip_rooted(&ev.kin, &q, &qd);
+    let (z, zd) = HipFrame::hip_rooted(&ev.kin, &q, &qd);
     let in_z = |f: &VecQ| frame.force(&(f - ev.mass.fixed_columns::<2>(coord::X) * ball_bias));
 
     // The slow part: everything but contact, joint limits and sheets.
@@ -453,8 +453,8 @@ fn muscle_generalised_force(ev: &Evaluation, df: &[f64; NM]) -> VecQ {
 /// Muscles on their own clock: activation and fibre length by forward Euler over `substeps`
 /// substeps, with the MTU length moving linearly from its value at the start of the step to its
 /// value at the predicted end posture `q_end` (only its joint coordinates are read, so either
-/// root works). Writes the new activations and fibre lengths into
-/// `y` and returns the mean tendon force over the step minus the force at its start (N).
+/// root works). Writes the new activations and fibre lengths into `y` and returns the mean
+/// tendon force over the step minus the force at its start (N).
 ///
 /// The fibres must not be stepped implicitly: on the steep eccentric branch of the inverse
 /// force-velocity law (f_v just below N, docs/model.md §5.3) the linearisation overstates the stiffness
