@@ -16,7 +16,7 @@ use crate::metrics::{
     step_lengths, CollisionAngles, CollisionWeighting, EventOptions, FootPoints, GaitEvent,
     GaitEvents, IpFit, IpMethod, IpOptions, IpSignals, LegGrf, MetricsError, MosOptions, MosSample,
     MosSignals, PhasePortion, SteadinessOptions, Stride, SupportWindow, DEFAULT_CONTACT_THRESHOLD,
-    IP_START,
+    DEFAULT_DEBOUNCE_SECONDS, IP_START,
 };
 use crate::params::{Model, GRAVITY};
 use crate::sim::Trajectory;
@@ -36,6 +36,9 @@ pub struct AnalysisOptions {
     /// Contact threshold as a fraction of body weight (docs/metrics.md §2.1 step 2); default
     /// [`DEFAULT_CONTACT_THRESHOLD`] = 0.05 (**UNVERIFIED** for simulation output).
     pub contact_threshold: f64,
+    /// Contact debounce (s): shorter gaps join contacts, shorter contacts are dropped
+    /// (docs/metrics.md §1); default [`DEFAULT_DEBOUNCE_SECONDS`] = 0.02.
+    pub contact_debounce_s: f64,
     /// Part of each single-support phase entering the IP; default the whole phase
     /// (docs/metrics.md §2.1 step 3, **UNVERIFIED**).
     pub portion: PhasePortion,
@@ -54,6 +57,7 @@ impl Default for AnalysisOptions {
         Self {
             skip_seconds: DEFAULT_SKIP_SECONDS,
             contact_threshold: DEFAULT_CONTACT_THRESHOLD,
+            contact_debounce_s: DEFAULT_DEBOUNCE_SECONDS,
             portion: PhasePortion::default(),
             ip_start: IP_START,
             collision_weighting: CollisionWeighting::default(),
@@ -408,6 +412,7 @@ impl Columns {
         let events = EventOptions {
             body_weight: self.body_weight,
             threshold_fraction: options.contact_threshold,
+            debounce_s: options.contact_debounce_s,
         };
         detect_gait_events(&self.time, &self.legs[0][1], &self.legs[1][1], &events)
     }

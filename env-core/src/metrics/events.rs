@@ -53,7 +53,18 @@ pub struct EventOptions {
     /// §9 item 1). A higher value ignores light heel sliding at touchdown; a lower one reacts to
     /// smaller loads.
     pub threshold_fraction: f64,
+    /// Contact debounce (s); default [`DEFAULT_DEBOUNCE_SECONDS`]. Contacts of one foot
+    /// separated by a gap shorter than this are one contact, and a contact shorter than this
+    /// with both ends observed is no contact (docs/metrics.md §1). 0 turns it off. Simulated
+    /// feet chatter: a ball lifting off at push-off can touch again 1-2 ms later for a few
+    /// samples, and a swinging foot can scuff for one; without the debounce each such blip is a
+    /// touchdown, a heel strike and a stride without a single-support phase.
+    pub debounce_s: f64,
 }
+
+/// Default contact debounce: 20 ms, an order of magnitude below the shortest phase of a walk
+/// (double support, ≈ 0.08 s) and an order above the chatter of the simulated feet (1-3 ms).
+pub const DEFAULT_DEBOUNCE_SECONDS: f64 = 0.02;
 
 impl EventOptions {
     /// Options for a body weight (N) with the default threshold fraction (docs/metrics.md §2.1).
@@ -61,6 +72,7 @@ impl EventOptions {
         Self {
             body_weight,
             threshold_fraction: DEFAULT_CONTACT_THRESHOLD,
+            debounce_s: DEFAULT_DEBOUNCE_SECONDS,
         }
     }
 
@@ -202,9 +214,17 @@ pub fn detect_gait_events(
     checks::time_series(1, time, &[("fz_left", fz_left), ("fz_right", fz_right)])?;
     checks::positive("body_weight", options.body_weight)?;
     checks::positive("threshold_fraction", options.threshold_fraction)?;
+    if !(options.debounce_s.is_finite() && options.debounce_s >= 0.0) {
+        return Err(MetricsError::InvalidParameter {
+            name: "debounce_s",
+            value: options.debounce_s,
+            reason: "must be finite and >= 0",
+        });
+    }
     let threshold = options.threshold();
-    let left = contacts_of(Foot::Left, fz_left, threshold);
-    let right = contacts_of(Foot::Right, fz_right, threshold);
+    let debounced = |foot, fz| debounce(contacts_of(foot, fz, threshold), time, options.debounce_s);
+    let left = debounced(Foot::Left, fz_left);
+    let right = debounced(Foot::Right, fz_right);
 
     let mut contacts: Vec<Contact> = left.iter().chain(&right).copied().collect();
     contacts.sort_by_key(|c| (c.first, c.foot == Foot::Right));
@@ -297,6 +317,27 @@ fn contacts_of(foot: Foot, fz: &[f64], threshold: f64) -> Vec<Contact> {
         k += 1;
     }
     contacts
+}
+
+/// Contacts of one foot with the chatter removed (docs/metrics.md §1): runs separated by less
+/// than `debounce` seconds are joined, then runs shorter than it with both ends observed are
+/// dropped. Joining first keeps a chattering touchdown's first sample as its touchdown.
+fn debounce(contacts: Vec<Contact>, time: &[f64], debounce: f64) -> Vec<Contact> {
+    let mut joined: Vec<Contact> = Vec::with_capacity(contacts.len());
+    for c in contacts {
+        match joined.last_mut() {
+            Some(prev) if time[c.first] - time[prev.last] < debounce => {
+                prev.last = c.last;
+                prev.liftoff_observed = c.liftoff_observed;
+            }
+            _ => joined.push(c),
+        }
+    }
+    joined.retain(|c| {
+        let observed = c.touchdown_observed && c.liftoff_observed;
+        !(observed && time[c.last] - time[c.first] < debounce)
+    });
+    joined
 }
 
 #[cfg(test)]
@@ -419,6 +460,66 @@ mod tests {
         };
         let e = detect_gait_events(&t, &left, &right, &sensitive).unwrap();
         assert_eq!(e.contacts.len(), 7);
+    }
+
+    /// The walk of [`walk`] recorded every 1 ms (a simulated walk's rate), 10x slower.
+    fn walk_1ms(extra_left: &[(usize, usize)], extra_right: &[(usize, usize)]) -> [Vec<f64>; 3] {
+        let n = 3000;
+        let mut left = vec![(0, 600), (1000, 1600), (2000, 2600)];
+        let mut right = vec![(500, 1100), (1500, 2100), (2500, 2999)];
+        left.extend_from_slice(extra_left);
+        right.extend_from_slice(extra_right);
+        let time = (0..n).map(|k| 1e-3 * k as f64).collect();
+        [time, loads(n, &left), loads(n, &right)]
+    }
+
+    #[test]
+    fn chatter_after_liftoff_and_a_swing_scuff_are_not_contacts() {
+        let [t, left, right] = walk_1ms(&[], &[]);
+        let clean = detect_gait_events(&t, &left, &right, &EventOptions::new(BW)).unwrap();
+        // The left ball touches again 2 ms after its lift-off for 3 samples (as a simulated
+        // push-off does), and the right foot scuffs the ground for 2 samples in mid-swing.
+        let [_, left, right] = walk_1ms(&[(1602, 1604)], &[(1300, 1301)]);
+        let opts = EventOptions::new(BW);
+        let e = detect_gait_events(&t, &left, &right, &opts).unwrap();
+        assert_eq!(e.contacts.len(), clean.contacts.len(), "{:?}", e.contacts);
+        assert_eq!(e.touchdowns, clean.touchdowns);
+        assert_eq!(e.strides, clean.strides);
+        // The joined contact lifts off at the chatter's last sample.
+        assert!(e
+            .liftoffs
+            .iter()
+            .any(|l| l.foot == Foot::Left && l.index == 1604));
+        assert_eq!(e.single_support.len(), clean.single_support.len());
+        // Without the debounce each blip is a contact, and the chatter a stride of its own
+        // without a single-support phase.
+        let raw = EventOptions {
+            debounce_s: 0.0,
+            ..opts
+        };
+        let e = detect_gait_events(&t, &left, &right, &raw).unwrap();
+        assert_eq!(e.contacts.len(), clean.contacts.len() + 2);
+        let chatter = e.strides.iter().find(|s| s.start.index == 1602).unwrap();
+        assert!(!e
+            .single_support
+            .iter()
+            .any(|w| w.start >= chatter.start.index && w.end <= chatter.end.index));
+    }
+
+    #[test]
+    fn contacts_at_the_record_ends_are_never_dropped() {
+        // A contact still on at the last sample (or on at the first) has an unknown length.
+        let [t, mut left, right] = walk_1ms(&[], &[]);
+        left[2997..].fill(BW);
+        let e = detect_gait_events(&t, &left, &right, &EventOptions::new(BW)).unwrap();
+        let last = e.contacts.iter().rfind(|c| c.foot == Foot::Left).unwrap();
+        assert_eq!((last.first, last.liftoff_observed), (2997, false));
+        let err = EventOptions {
+            debounce_s: f64::NAN,
+            ..EventOptions::new(BW)
+        };
+        let err = detect_gait_events(&t, &left, &right, &err).unwrap_err();
+        assert!(err.to_string().contains("debounce_s"), "{err}");
     }
 
     #[test]
