@@ -146,28 +146,16 @@ pub fn schemes() -> Vec<(&'static str, SimOptions)> {
     vec![
         ("fine", SimOptions::fine()),
         ("default", SimOptions::default()),
-        // The default's neighbours, measured side by side: its contact clock at the 20 µs
-        // that the explicit ground damping needed, and a 1 ms macro step (cheaper, inside the
-        // gates on the default gait; the IP gait loses one stride's single support there, as
-        // it does under the RK4 reference).
+        // The previous default (500 µs / 10 / 3), measured side by side: what the 1 ms macro
+        // step buys, and what it costs in fidelity.
         (
-            "contact-clock-20us",
+            "macro-step-500us",
             SimOptions {
                 scheme: Scheme::Multirate {
-                    substeps: 25,
+                    substeps: 10,
                     muscle_substeps: 3,
                 },
-                ..SimOptions::default()
-            },
-        ),
-        (
-            "long-macro-step",
-            SimOptions {
-                scheme: Scheme::Multirate {
-                    substeps: 20,
-                    muscle_substeps: 8,
-                },
-                step: 1e-3,
+                step: 500e-6,
                 ..SimOptions::default()
             },
         ),

@@ -114,7 +114,7 @@ struct SimulateArgs {
 /// Integration options shared by every command that simulates.
 #[derive(clap::Args)]
 struct IntegratorArgs {
-    /// Integration scheme (default: multirate, 500 µs / 10 contact / 3 muscle substeps, `SimOptions::default()`).
+    /// Integration scheme (default: multirate, 1 ms / 20 contact / 8 muscle substeps, `SimOptions::default()`).
     #[arg(long, value_enum)]
     scheme: Option<SchemeArg>,
     /// Integration (macro) step (s); the scheme's default if absent.

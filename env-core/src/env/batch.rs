@@ -26,9 +26,9 @@ pub enum AutoresetMode {
 
 /// Fewest integration steps per batched step (envs × steps per control interval) worth handing
 /// to rayon. A fork/join costs 7-13 µs on 2 cores with sleeping workers (measured on this
-/// project's 2-core CI machine), about
-/// what 4-8 integration steps cost, so below this a plain loop is faster; the default config
-/// (50 steps per control interval) goes parallel from 2 envs on.
+/// project's 2-core CI machine): 4-8 steps of the old 200 µs scheme, about one 1 ms step of
+/// today's default (the threshold was set for the former, and is conservative for the latter);
+/// the default config (10 ms control intervals of 1 ms steps) goes parallel from 4 envs on.
 pub const PAR_MIN_STEPS: u64 = 32;
 
 /// Number of gait statistics per env in [`BatchBuffers::gait`].

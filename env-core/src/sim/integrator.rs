@@ -30,8 +30,8 @@ use crate::contact::{vertical_spring_damper, ContactPoint, FrictionTrigger, Grou
 use crate::muscle::contraction_with;
 
 /// A fixed-step integration scheme; `SimOptions::step` is its (macro) step. The default scheme
-/// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 500 µs / 10
-/// contact substeps / 3 muscle substeps (docs/model.md §8.4).
+/// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 1 ms / 20
+/// contact substeps / 8 muscle substeps (docs/model.md §8.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Scheme {
@@ -44,14 +44,14 @@ pub enum Scheme {
     Rk4,
     /// Semi-implicit macro step for the skeleton (in hip-rooted coordinates) and muscles,
     /// contact points, joint limits and thigh sheets on `substeps` fast substeps (see the module
-    /// doc); the default at 500 µs / 10 contact substeps / 3 muscle substeps. Measured against
+    /// doc); the default at 1 ms / 20 contact substeps / 8 muscle substeps. Measured against
     /// the RK4 reference (20 s walk, window 10-20 s, `vpp bench`) in docs/model.md §8.5.
     Multirate {
         /// Contact substeps per macro step.
         substeps: u32,
         /// Muscle substeps per macro step (the fibres' explicit clock; 1 if absent: the fibres
         /// take the macro step). The muscles do not need the contact clock: at 200 µs one muscle
-        /// step was enough, at 500 µs three are (docs/model.md §8.5).
+        /// step was enough, at 500 µs three are, at 1 ms eight (docs/model.md §8.5).
         #[serde(default = "one_muscle_substep")]
         muscle_substeps: u32,
     },
@@ -407,16 +407,17 @@ impl DampedRows {
     ) -> Option<()> {
         let row = |k: usize| 2 * k + 1;
         while self.n > 0 {
-            // The unused part stays the identity with a zero right-hand side.
-            let mut m = SMatrix::<f64, 4, 4>::identity();
-            let mut rhs = SVector::<f64, 4>::zeros();
-            for i in 0..self.n {
-                rhs[i] = free_vy[self.point[i]];
-                for j in 0..self.n {
-                    m[(i, j)] += hs * w[(row(self.point[i]), row(self.point[j]))] * self.damping[j];
+            let mut m = [[0.0; 4]; 4];
+            let mut v = [0.0; 4];
+            let points = &self.point[..self.n];
+            for (i, &pi) in points.iter().enumerate() {
+                v[i] = free_vy[pi];
+                for (j, &pj) in points.iter().enumerate() {
+                    m[i][j] = hs * w[(row(pi), row(pj))] * self.damping[j];
                 }
+                m[i][i] += 1.0;
             }
-            let v = m.lu().solve(&rhs)?;
+            solve_unpivoted(self.n, &mut m, &mut v)?;
             if let Some(i) = (0..self.n).find(|&i| f[row(self.point[i])] < self.damping[i] * v[i]) {
                 let r = row(self.point[i]);
                 *du -= hs * w.column(r) * f[r];
@@ -424,9 +425,9 @@ impl DampedRows {
                 self.remove(i);
                 continue;
             }
-            for i in 0..self.n {
+            for (i, vi) in v[..self.n].iter().enumerate() {
                 let r = row(self.point[i]);
-                let damping_force = -self.damping[i] * v[i];
+                let damping_force = -self.damping[i] * vi;
                 f[r] += damping_force;
                 *du += hs * w.column(r) * damping_force;
             }
@@ -434,6 +435,34 @@ impl DampedRows {
         }
         Some(())
     }
+}
+
+/// Solve the leading `n`×`n` block of `m·v = rhs` in place (`v` holds `rhs` on entry) by Gaussian
+/// elimination without pivoting. Meant for `I + h·W·C` with W positive definite and C a positive
+/// diagonal: it is `C^(-1/2)·S·C^(1/2)` with S = I + h·C^(1/2)·W·C^(1/2) positive definite, so
+/// every pivot is a ratio of positive leading minors and no row exchange is needed (a general
+/// LU with pivot search cost 7 % of the default scheme's instructions for these ≤ 4 rows).
+/// `None` if a pivot is not positive.
+#[allow(clippy::needless_range_loop)] // index loops read as the elimination's formulas
+fn solve_unpivoted(n: usize, m: &mut [[f64; 4]; 4], v: &mut [f64; 4]) -> Option<()> {
+    for k in 0..n {
+        let pivot = m[k][k];
+        if pivot.is_nan() || pivot <= 0.0 {
+            return None;
+        }
+        for i in k + 1..n {
+            let factor = m[i][k] / pivot;
+            for j in k + 1..n {
+                m[i][j] -= factor * m[k][j];
+            }
+            v[i] -= factor * v[k];
+        }
+    }
+    for k in (0..n).rev() {
+        let tail: f64 = (k + 1..n).map(|j| m[k][j] * v[j]).sum();
+        v[k] = (v[k] - tail) / m[k][k];
+    }
+    Some(())
 }
 
 /// Generalised force of per-muscle force changes `df` at the geometry of the evaluation.
@@ -494,4 +523,52 @@ fn muscles_substepped(
         change[k] = force_sum / f64::from(substeps) - ev.mtu_force[k];
     }
     change
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// `I + h·W·C` of the damped rows, for random positive definite W and positive C, is solved
+    /// without pivoting to the accuracy of a pivoted LU, for every block size it meets.
+    #[test]
+    fn unpivoted_solve_matches_a_pivoted_lu_on_damped_row_systems() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for n in 1..=4 {
+            for _ in 0..200 {
+                let a = SMatrix::<f64, 4, 4>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+                let w = a * a.transpose() * rng.random_range(0.01..100.0)
+                    + SMatrix::<f64, 4, 4>::identity() * 1e-6;
+                let c: [f64; 4] = core::array::from_fn(|_| rng.random_range(1.0..1e5));
+                let h = rng.random_range(1e-6..1e-3);
+                let mut m = [[0.0; 4]; 4];
+                let mut dense = SMatrix::<f64, 4, 4>::identity();
+                for i in 0..n {
+                    for j in 0..n {
+                        m[i][j] = h * w[(i, j)] * c[j] + f64::from(u8::from(i == j));
+                        dense[(i, j)] = m[i][j];
+                    }
+                }
+                let rhs: [f64; 4] = core::array::from_fn(|i| {
+                    if i < n {
+                        rng.random_range(-1.0..1.0)
+                    } else {
+                        0.0
+                    }
+                });
+                let mut v = rhs;
+                solve_unpivoted(n, &mut m, &mut v).expect("positive pivots");
+                let lu = dense.lu().solve(&SVector::from(rhs)).unwrap();
+                for i in 0..n {
+                    assert!(
+                        (v[i] - lu[i]).abs() <= 1e-9 * (1.0 + lu[i].abs()),
+                        "{n}: {v:?} {lu}"
+                    );
+                }
+            }
+        }
+        let mut singular = [[0.0; 4]; 4];
+        assert!(solve_unpivoted(2, &mut singular, &mut [1.0; 4]).is_none());
+    }
 }

@@ -89,22 +89,24 @@ impl Default for FallCriteria {
     }
 }
 
-/// The default scheme: multirate with 10 contact substeps (50 µs: with the ground's damping
-/// implicit in the substeps, docs/model.md §8.4-§8.5) and 3 muscle substeps per macro step.
+/// The default scheme: multirate with 20 contact substeps (50 µs: with the ground's damping
+/// implicit in the substeps, docs/model.md §8.4-§8.5) and 8 muscle substeps per macro step.
 const MULTIRATE: Scheme = Scheme::Multirate {
-    substeps: 10,
-    muscle_substeps: 3,
+    substeps: 20,
+    muscle_substeps: 8,
 };
-/// The default macro step (s): the longest at which the default and the committed gaits pass
-/// every fidelity gate with margin (1 ms lost a single-support phase of the non-IP gait).
-const MULTIRATE_STEP: f64 = 500e-6;
+/// The default macro step (s): 1 ms, the longest step the options accept (the trajectory's
+/// sampling interval). The default and the committed gaits pass every fidelity gate there
+/// (docs/model.md §8.5); before the contact debounce (docs/metrics.md §1) a 3 ms push-off
+/// chatter of the IP gait kept it at 500 µs.
+const MULTIRATE_STEP: f64 = 1e-3;
 
 /// Options of a simulation run (everything that is not a model parameter).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimOptions {
-    /// Integration scheme. Default: multirate, 500 µs macro steps with 10 fast contact substeps
-    /// and 3 muscle substeps ([`SimOptions::multirate`]; its errors against the reference are
+    /// Integration scheme. Default: multirate, 1 ms macro steps with 20 fast contact substeps
+    /// and 8 muscle substeps ([`SimOptions::multirate`]; its errors against the reference are
     /// in docs/model.md §8.5 and `vpp bench`).
     pub scheme: Scheme,
     /// Integration (macro) step (s). Semi-implicit Euler needs 20 µs (docs/model.md §8: 30 µs already
@@ -155,8 +157,8 @@ impl SimOptions {
         }
     }
 
-    /// The multirate scheme (the default): 500 µs macro steps, 10 fast contact substeps of
-    /// 50 µs, 3 muscle substeps (docs/model.md §8.4-§8.5).
+    /// The multirate scheme (the default): 1 ms macro steps, 20 fast contact substeps of
+    /// 50 µs, 8 muscle substeps (docs/model.md §8.4-§8.5).
     pub fn multirate() -> Self {
         Self {
             scheme: MULTIRATE,
