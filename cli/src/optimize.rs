@@ -70,6 +70,12 @@ pub struct OptimizeArgs {
     /// start model with --sigma0 and the population doubled, up to N times.
     #[arg(long, default_value_t = 0)]
     pub restarts: usize,
+    /// CMA-ES tol_x in normalised coordinates (docs/metrics.md §7.3): stop, or restart while
+    /// --restarts are left, once the step size along every coordinate is below it. Default
+    /// pycma's 1e-11, which this objective never reaches; e.g. --sigma0 / 20 restarts a run that
+    /// has shrunk its step twentyfold.
+    #[arg(long)]
+    pub tol_x: Option<f64>,
     /// Start model (JSON parameter file); the GH2010 defaults if absent.
     #[arg(long)]
     pub params: Option<PathBuf>,
@@ -146,6 +152,7 @@ impl OptimizeArgs {
         };
         config.generations = self.generations;
         config.restarts = self.restarts;
+        config.tol_x = self.tol_x;
         config.objective.analysis.collision_weighting = self.cf_weighting.into();
         config.seed = self.common.seed;
         config.sigma0 = self.sigma0;

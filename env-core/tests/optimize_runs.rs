@@ -264,6 +264,59 @@ fn ipop_restarts_double_the_population_and_replay_on_resume() {
     assert!(err.to_string().contains("restarts"), "{err}");
 }
 
+/// A smooth bowl in the reflex parameters, so that the step size shrinks as CMA-ES converges.
+struct BowlEvaluator;
+
+impl CandidateEvaluator for BowlEvaluator {
+    fn evaluate(
+        &mut self,
+        batch: &CandidateBatch<'_>,
+    ) -> Result<Vec<(Outcome, Score)>, OptimizeError> {
+        let mut flat = FlatEvaluator.evaluate(batch)?;
+        for ((_, score), model) in flat.iter_mut().zip(batch.models) {
+            let r = &model.reflex;
+            score.cost =
+                (r.k_p - 2.0).powi(2) + (r.g_glu - 0.5).powi(2) + (r.theta_ref - 0.1).powi(2);
+        }
+        Ok(flat)
+    }
+}
+
+#[test]
+fn tol_x_makes_a_converging_run_restart_and_stop_and_is_a_setting_of_the_checkpoint() {
+    // pycma's tol_x (1e-11) never fires within the budget on this bowl ...
+    let mut config = tiny(30);
+    config.restarts = 1;
+    let dir = scratch("tol_x_default");
+    let s = run_with(&config, &dir, &mut Collect::default(), &mut BowlEvaluator).unwrap();
+    assert_eq!((s.generations, s.restarts), (30, 0), "{:?}", s.stopped);
+    // ... a tol_x of a fifth of sigma0 restarts the run once, then stops it.
+    config.tol_x = Some(0.002);
+    config.generations = 400;
+    let dir = scratch("tol_x_loose");
+    let s = run_with(&config, &dir, &mut Collect::default(), &mut BowlEvaluator).unwrap();
+    assert_eq!(s.restarts, 1, "{:?}", s.stopped);
+    assert!(s.generations < 400, "{s:?}");
+    assert!(
+        s.stopped.iter().any(|why| why.contains("TolX")),
+        "{:?}",
+        s.stopped
+    );
+    // Another tol_x is another run: the checkpoint refuses it, naming the setting.
+    config.tol_x = Some(0.003);
+    let err = run_with(&config, &dir, &mut Collect::default(), &mut BowlEvaluator).unwrap_err();
+    assert!(err.to_string().contains("tol_x"), "{err}");
+    config.tol_x = Some(f64::NAN);
+    let err = run_with(
+        &config,
+        &scratch("tol_x_bad"),
+        &mut Collect::default(),
+        &mut BowlEvaluator,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("tol_x"), "{err}");
+}
+
 #[test]
 fn archive_study_writes_one_row_per_archived_gait_and_resumes() {
     use env_core::analysis::StepDownOptions;

@@ -53,6 +53,13 @@ pub struct RunConfig {
     /// and λ doubled, up to this many times; default 0 (absent in checkpoints of older runs).
     #[serde(default)]
     pub restarts: usize,
+    /// The CMA-ES `tol_x` (docs/metrics.md §7.3) in normalised coordinates: the run stops, or
+    /// restarts while restarts are left, once every σ√C_ii and |σ p_c,i| is below it. `None`
+    /// (the default, and absent in checkpoints of older runs) keeps pycma's 1e-11, which the
+    /// staged objective never reaches: the study's non-IP legs 3 and 4 stalled at σ ≈ 2e-4
+    /// without a restart.
+    #[serde(default)]
+    pub tol_x: Option<f64>,
     /// Simulation options; always [`SimOptions::default`] unless a test needs otherwise.
     pub sim: SimOptions,
 }
@@ -73,6 +80,7 @@ impl RunConfig {
             seed: 1,
             generations: 100,
             restarts: 0,
+            tol_x: None,
             sim: SimOptions::default(),
         }
     }
@@ -92,6 +100,16 @@ impl RunConfig {
                 reason: "must be in (0, 0.5] (normalised coordinates)",
             });
         }
+        if let Some(t) = self
+            .tol_x
+            .filter(|t| !(t.is_finite() && *t > 0.0 && *t < 0.5))
+        {
+            return Err(OptimizeError::InvalidOption {
+                name: "tol_x",
+                value: t.to_string(),
+                reason: "must be in (0, 0.5) (normalised coordinates)",
+            });
+        }
         self.base.validate()?;
         Ok(())
     }
@@ -100,7 +118,7 @@ impl RunConfig {
     /// `restarts` counts: a replay with another restart budget would restart elsewhere.
     pub(crate) fn difference(&self, other: &RunConfig) -> Option<(&'static str, String, String)> {
         let json = |v: &dyn erased::Json| v.json();
-        let fields: [(&'static str, &dyn erased::Json, &dyn erased::Json); 8] = [
+        let fields: [(&'static str, &dyn erased::Json, &dyn erased::Json); 9] = [
             ("objective", &self.objective, &other.objective),
             ("params", &self.params, &other.params),
             ("base", &self.base, &other.base),
@@ -108,6 +126,7 @@ impl RunConfig {
             ("lambda", &self.lambda, &other.lambda),
             ("seed", &self.seed, &other.seed),
             ("restarts", &self.restarts, &other.restarts),
+            ("tol_x", &self.tol_x, &other.tol_x),
             ("sim", &self.sim, &other.sim),
         ];
         fields

@@ -240,10 +240,13 @@ impl Optimizer {
     ) -> Result<CmaesState, OptimizeError> {
         let params = StrategyParams::new(space.dim(), lambda)?;
         let x0 = space.normalise(&config.base.reflex);
-        let options = CmaesOptions {
+        let mut options = CmaesOptions {
             bounds: Some(space.box_bounds()),
             ..Default::default()
         };
+        if let Some(tol_x) = config.tol_x {
+            options.termination.tol_x = tol_x;
+        }
         Ok(CmaesState::new(params, &x0, config.sigma0, options)?)
     }
 
