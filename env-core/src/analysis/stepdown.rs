@@ -3,8 +3,12 @@
 //! → which heights the walker recovered from, and the largest before the first failure.
 //! docs/metrics.md §6 (Haeufle et al. 2018; Schreff et al. 2022: the reflex model recovers 3 cm).
 //!
-//! Trials are independent walks and run in parallel (rayon); results come back in height order
-//! and each trial is deterministic, so the report does not depend on the thread count.
+//! Until the edge is placed the ground is flat whatever the drop, so every height shares one
+//! walk up to the edge (the approach) and each trial continues a copy of its state with its own
+//! drop: a trial costs the walk-on after the edge, not the 10 s before it too. The trials run in
+//! parallel (rayon); results come back in height order and each trial is deterministic, so the
+//! report does not depend on the thread count, and it equals that of independent walks per
+//! height (tested).
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -12,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::body::Leg;
 use crate::error::ModelError;
 use crate::progress::{Progress, Silent};
-use crate::sim::{FallReason, StepDownAt, Terrain};
+use crate::sim::{dynamics, FallReason, State, StepDownAt, Terrain};
 use crate::{Model, SimOptions, Status, Walker};
 
 /// Options of the protocol (docs/metrics.md §6).
@@ -132,13 +136,12 @@ pub fn stepdown_with(
 ) -> Result<StepDownReport, ModelError> {
     let started = std::time::Instant::now();
     let heights = options.heights()?;
-    // Build one walker up front so bad parameters fail once, not per thread.
-    Walker::new(model.clone(), sim.clone())?;
     progress.phase("step-down heights", heights.len() as u64);
+    let approach = Approach::walk(model, sim, options)?;
     let trials = heights
         .par_iter()
         .map(|&h| {
-            let t = trial(model, sim, options, h);
+            let t = approach.trial(model, sim, options, h);
             progress.advance(1);
             t
         })
@@ -157,9 +160,10 @@ pub fn stepdown_to_first_failure(
 ) -> Result<StepDownReport, ModelError> {
     let started = std::time::Instant::now();
     let heights = options.heights()?;
+    let approach = Approach::walk(model, sim, options)?;
     let mut trials = Vec::new();
     for h in heights {
-        let t = trial(model, sim, options, h)?;
+        let t = approach.trial(model, sim, options, h)?;
         let failed = !t.recovered;
         trials.push(t);
         if failed {
@@ -202,14 +206,9 @@ fn report(
 /// step for this long has stopped walking.
 const EDGE_WAIT_S: f64 = 5.0;
 
-/// One walk with a drop of `height` (docs/metrics.md §6 step 3).
-fn trial(
-    model: &Model,
-    sim: &SimOptions,
-    options: &StepDownOptions,
-    height: f64,
-) -> Result<StepDownTrial, ModelError> {
-    let sim = SimOptions {
+/// The options of a trial with a drop of `height`: `sim` with the step-down terrain, unrecorded.
+fn trial_options(sim: &SimOptions, options: &StepDownOptions, height: f64) -> SimOptions {
+    SimOptions {
         record_interval: None,
         terrain: Terrain::StepDown {
             height,
@@ -220,8 +219,83 @@ fn trial(
             },
         },
         ..sim.clone()
-    };
-    let mut walker = Walker::new(model.clone(), sim)?;
+    }
+}
+
+/// The walk up to the edge that every height shares (docs/metrics.md §6 steps 2-3).
+enum Approach {
+    /// The edge was placed; `state` is the walk at `edge_time`, the end of the 10 ms chunk
+    /// that placed it, with every point of the body still short of the edge.
+    Edge { state: Box<State>, edge_time: f64 },
+    /// No edge: the walker fell, stopped or took no step in time; every height ends so.
+    None(StepDownTrial),
+    /// The edge was placed but a point of the body had passed it by the end of the chunk, so
+    /// the drop may already have acted: each height walks on its own from the start.
+    Independent,
+}
+
+impl Approach {
+    /// Walks `model` with a drop of 0 until the edge is placed (the drop is not read before).
+    fn walk(
+        model: &Model,
+        sim: &SimOptions,
+        options: &StepDownOptions,
+    ) -> Result<Self, ModelError> {
+        let mut walker = Walker::new(model.clone(), trial_options(sim, options, 0.0))?;
+        let Some(edge_time) = walk_to_edge(&mut walker, options) else {
+            return Ok(Self::None(outcome(&walker, 0.0, None)));
+        };
+        let edge = walker.state().ground.edge_x.unwrap_or(f64::INFINITY);
+        let x = &walker.state().x;
+        let kin = walker
+            .plant()
+            .skeleton
+            .kinematics(&dynamics::q_of(x), &dynamics::qd_of(x));
+        Ok(if kin.pos.iter().all(|p| p.x < edge) {
+            Self::Edge {
+                state: Box::new(walker.state().clone()),
+                edge_time,
+            }
+        } else {
+            Self::Independent
+        })
+    }
+
+    /// The trial with a drop of `height` (docs/metrics.md §6 step 3).
+    fn trial(
+        &self,
+        model: &Model,
+        sim: &SimOptions,
+        options: &StepDownOptions,
+        height: f64,
+    ) -> Result<StepDownTrial, ModelError> {
+        let mut walker = Walker::new(model.clone(), trial_options(sim, options, height))?;
+        let edge_time = match self {
+            Self::None(t) => {
+                return Ok(StepDownTrial {
+                    height_m: height,
+                    ..t.clone()
+                })
+            }
+            Self::Edge { state, edge_time } => {
+                let mut state = (**state).clone();
+                state.ground.drop = height;
+                walker.set_state(state)?;
+                Some(*edge_time)
+            }
+            Self::Independent => walk_to_edge(&mut walker, options),
+        };
+        if let Some(t) = edge_time {
+            walker.advance(t + options.walk_on_s - walker.state().time);
+        }
+        Ok(outcome(&walker, height, edge_time))
+    }
+}
+
+/// Walks `drop_after_s`, then in 10 ms chunks until the edge is placed; the time at the end of
+/// the chunk that placed it, or `None` if the walker stopped or took no step within
+/// [`EDGE_WAIT_S`].
+fn walk_to_edge(walker: &mut Walker, options: &StepDownOptions) -> Option<f64> {
     walker.advance(options.drop_after_s);
     let give_up = options.drop_after_s + EDGE_WAIT_S;
     while walker.state().ground.edge_x.is_none()
@@ -230,19 +304,58 @@ fn trial(
     {
         walker.advance(0.01);
     }
-    let edge_time = walker.state().ground.edge_x.map(|_| walker.state().time);
-    if let Some(t) = edge_time {
-        walker.advance(t + options.walk_on_s - walker.state().time);
-    }
+    walker.state().ground.edge_x.map(|_| walker.state().time)
+}
+
+/// The trial record of a walk that ended (or walked on) after an edge placed at `edge_time`.
+fn outcome(walker: &Walker, height: f64, edge_time: Option<f64>) -> StepDownTrial {
     let fall_reason = match walker.status() {
         Status::Running => None,
         Status::Stopped(r) => Some(r.clone()),
     };
-    Ok(StepDownTrial {
+    StepDownTrial {
         height_m: height,
         recovered: edge_time.is_some() && fall_reason.is_none(),
         edge_time_s: edge_time,
         fall_reason,
         sim_seconds: walker.state().time,
-    })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shared approach changes nothing: every trial equals an independent walk of its
+    /// height from the start, field for field (the default gait over a short protocol, heights
+    /// it recovers and heights it fails).
+    #[test]
+    fn trials_continuing_the_shared_approach_equal_independent_walks() {
+        let model = Model::default();
+        let sim = SimOptions::default();
+        let options = StepDownOptions {
+            max_height: 0.06,
+            drop_after_s: 3.0,
+            walk_on_s: 3.0,
+            ..Default::default()
+        };
+        let shared = Approach::walk(&model, &sim, &options).unwrap();
+        assert!(
+            matches!(shared, Approach::Edge { .. }),
+            "no shared approach"
+        );
+        let mut outcomes = Vec::new();
+        for h in options.heights().unwrap() {
+            let a = shared.trial(&model, &sim, &options, h).unwrap();
+            let b = Approach::Independent
+                .trial(&model, &sim, &options, h)
+                .unwrap();
+            assert_eq!(a, b, "height {h}");
+            outcomes.push(a.recovered);
+        }
+        assert!(
+            outcomes.contains(&true) && outcomes.contains(&false),
+            "{outcomes:?}"
+        );
+    }
 }
