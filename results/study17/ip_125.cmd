@@ -4,3 +4,4 @@
 # thread count). Stopped by hand at generation 177 (1958 walks, 1713 s wall) with sigma at 0.0007
 # and no restart triggered; the same command with the same --out resumes from its checkpoint.
 mkdir -p runs/study17 && nohup nice -n 10 target/release/vpp optimize --task max_r2 --target-speed 1.25 --params results/ip_gait.json --sigma0 0.01 --restarts 3 --generations 600 --seed 51 --threads 1 --no-figures --out runs/study17/ip5 > runs/study17/ip5.log 2>&1 &
+# The engine is a setting of the checkpoint: a binary with another default engine (e.g. the 1 ms default since commit 06aa9a5) refuses to resume it, naming "sim"; use the binary of the commit named above.

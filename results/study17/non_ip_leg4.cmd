@@ -5,3 +5,4 @@
 # count). Stopped by hand at generation 445 (4906 walks, 71 min wall beside CI runs) with sigma at
 # 0.0002 and no restart triggered; rerunning the same command with the same --out resumes from its checkpoint.
 mkdir -p runs/study17 && nohup nice -n 10 target/release/vpp optimize --task min_r2 --params results/study17/non_ip_leg3_best.json --sigma0 0.01 --restarts 4 --generations 2000 --seed 41 --threads 1 --no-figures --out runs/study17/nonip4c > runs/study17/nonip4c.log 2>&1 &
+# The engine is a setting of the checkpoint: a binary with another default engine (e.g. the 1 ms default since commit 06aa9a5) refuses to resume it, naming "sim"; use the binary of the commit named above.
