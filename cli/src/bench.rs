@@ -7,7 +7,7 @@
 //! and stride time of the walker's summary (relative), R² of estimator A and the collision
 //! fraction of the gait metrics (absolute; docs/metrics.md §2-§3). The same walks decide the
 //! fidelity gates of docs/model.md §8.5. Then a [`BatchEnv`] of [`BATCH_ENVS`] envs steps on one
-//! and on two threads. Instruction counts are left to callgrind (the command is in
+//! and on two threads (best of `repeats` runs each, alternating). Instruction counts are left to callgrind (the command is in
 //! docs/model.md §8.5): hardware counters are not available on every machine.
 
 use std::time::Instant;
@@ -32,7 +32,8 @@ pub const GATE_ABSOLUTE: f64 = 0.01;
 pub struct BenchOptions {
     /// Simulated seconds per walk.
     pub seconds: f64,
-    /// Unrecorded walks per scheme for the real-time factor (the best counts).
+    /// Unrecorded walks per scheme for the real-time factor, and batch runs per thread count
+    /// (the best counts).
     pub repeats: usize,
     /// Control steps of the batch measurement per thread count.
     pub batch_steps: usize,
@@ -309,7 +310,7 @@ pub fn bench(options: &BenchOptions) -> Result<BenchReport, BenchError> {
         seconds,
         reference,
         schemes,
-        batch: batch(options.batch_steps)?,
+        batch: batch(options.batch_steps, options.repeats)?,
     })
 }
 
@@ -327,8 +328,10 @@ pub fn faithful(row: &SchemeRow, reference: &Reference) -> bool {
 }
 
 /// Env steps per second of a [`BATCH_ENVS`]-env batch (default spec, zero actions, next-step
-/// autoreset) on one and on two threads.
-fn batch(steps: usize) -> Result<BatchRow, SpecError> {
+/// autoreset) on one and on two threads: the best of `repeats` runs each, alternating 1, 2, 1,
+/// 2, … so that a slow minute of a shared machine does not fall on one thread count only (on
+/// the 2-core CI machine one run each gave 2-thread speed-ups from 1.26x to 2.04x).
+fn batch(steps: usize, repeats: usize) -> Result<BatchRow, SpecError> {
     let spec = EnvSpec::default().validate()?;
     let dt = spec.spec.dt_ctrl;
     let rate = |threads: usize| -> Result<f64, SpecError> {
@@ -346,11 +349,16 @@ fn batch(steps: usize) -> Result<BatchRow, SpecError> {
         }
         Ok((BATCH_ENVS * steps) as f64 / started.elapsed().as_secs_f64())
     };
+    let (mut one, mut two) = (0.0_f64, 0.0_f64);
+    for _ in 0..repeats {
+        one = one.max(rate(1)?);
+        two = two.max(rate(2)?);
+    }
     Ok(BatchRow {
         envs: BATCH_ENVS,
         dt_ctrl_s: dt,
-        threads_1_steps_per_s: rate(1)?,
-        threads_2_steps_per_s: rate(2)?,
+        threads_1_steps_per_s: one,
+        threads_2_steps_per_s: two,
     })
 }
 

@@ -203,7 +203,8 @@ struct BenchArgs {
     /// Simulated time of every walk (s).
     #[arg(long, default_value_t = BenchOptions::default().seconds)]
     seconds: f64,
-    /// Unrecorded walks per scheme for its real-time factor (the best counts).
+    /// Unrecorded walks per scheme for its real-time factor, and batch runs per thread count
+    /// (the best counts).
     #[arg(long, default_value_t = BenchOptions::default().repeats)]
     repeats: usize,
     /// Control steps of the batch measurement per thread count.
