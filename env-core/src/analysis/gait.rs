@@ -445,16 +445,23 @@ pub(crate) type StrideResult = (Stride, Result<StrideMetrics, MetricsError>);
 
 /// The metrics of the strides of a (growing) record that end after sample `after` and start
 /// after `options.skip_seconds`, in order: what [`super::observer`] reports as a walk goes on.
+/// Until the record is `complete`, a stride whose closing touchdown lies within the contact
+/// debounce of the last sample is held back: that touchdown may still turn out to be a blip
+/// the debounce drops, or a liftoff in it may still be joined (docs/metrics.md §1).
 pub(crate) fn strides_ending_after(
     columns: &Columns,
     after: Option<usize>,
+    complete: bool,
     options: &AnalysisOptions,
 ) -> Result<Vec<StrideResult>, MetricsError> {
     let events = columns.events(options)?;
+    let last = columns.time.last().copied().unwrap_or(f64::NEG_INFINITY);
+    let settled = |s: &Stride| complete || s.end.time < last - options.contact_debounce_s;
     let mut fresh: Vec<Stride> = events
         .strides
         .iter()
         .filter(|s| s.start.time >= options.skip_seconds && after.is_none_or(|a| s.end.index > a))
+        .filter(|s| settled(s))
         .copied()
         .collect();
     fresh.sort_by_key(|s| s.end.index);
@@ -462,4 +469,54 @@ pub(crate) fn strides_ending_after(
         .iter()
         .map(|s| (*s, stride_metrics(columns, &events, s, options)))
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{SimOptions, Walker};
+
+    /// A swing foot that scuffs the ground at the very end of a growing record: its touchdown
+    /// closes a stride if taken as it stands, but it may be a blip that the debounce drops once
+    /// it is over, so the observer holds that stride back until the record is complete or the
+    /// touchdown is older than the debounce.
+    #[test]
+    fn a_stride_closing_at_a_blip_in_progress_is_held_back_until_the_record_settles() {
+        let model = Model::default();
+        let mut walker = Walker::new(model.clone(), SimOptions::default()).unwrap();
+        walker.advance(6.0);
+        // Walk on to the middle of a right swing (100 unloaded samples).
+        let swinging = |w: &Walker| {
+            w.trajectory()
+                .grf
+                .iter()
+                .rev()
+                .take(100)
+                .all(|g| g[3] == 0.0)
+        };
+        while !swinging(&walker) {
+            walker.advance(0.01);
+        }
+        let mut trajectory = walker.trajectory().clone();
+        let last = trajectory.len() - 1;
+        trajectory.grf[last][3] = 500.0;
+        trajectory.cop[last][2] = trajectory.contact_pos[last][4];
+        trajectory.cop[last][3] = 0.0;
+        let options = AnalysisOptions {
+            skip_seconds: 3.0,
+            ..Default::default()
+        };
+        let columns = Columns::new(&trajectory, &model).unwrap();
+        let ends = |complete| -> Vec<usize> {
+            strides_ending_after(&columns, None, complete, &options)
+                .unwrap()
+                .iter()
+                .map(|(s, _)| s.end.index)
+                .collect()
+        };
+        assert_eq!(ends(true).last(), Some(&last), "{:?}", ends(true));
+        assert!(!ends(false).contains(&last), "{:?}", ends(false));
+        // Strides that closed earlier are reported either way.
+        assert_eq!(ends(false), ends(true)[..ends(true).len() - 1]);
+    }
 }

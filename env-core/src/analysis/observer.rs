@@ -88,7 +88,7 @@ pub fn simulate_with_metrics(
         let done = !running || walker.state().time >= seconds - 0.5 * walker.options().step;
         if let Ok(columns) = Columns::new(walker.trajectory(), walker.model()) {
             // Too few samples or events for detection so far is not an error yet.
-            if let Ok(strides) = strides_ending_after(&columns, reported, analysis) {
+            if let Ok(strides) = strides_ending_after(&columns, reported, done, analysis) {
                 for (stride, result) in strides {
                     reported = Some(stride.end.index);
                     match result {

@@ -2,8 +2,9 @@
 //! lift-offs, heel strikes, single- and double-support windows and strides.
 //! docs/metrics.md §2.1 steps 2–3 (contact threshold, single-support window of S1).
 //!
-//! Conventions (docs/metrics.md §2.1): a foot is in contact while F_z > threshold · body weight;
-//! its touchdown is the first sample above the threshold and its lift-off the last. Windows are
+//! Conventions (docs/metrics.md §1, §2.1): a foot is loaded while F_z > threshold · body weight;
+//! a contact is a run of loaded samples after the debounce (runs separated by a short gap are
+//! joined, short runs dropped), its touchdown its first sample and its lift-off its last. Windows are
 //! half-open sample ranges `start..end` between event samples, so consecutive phases tile the
 //! record: double support `[TD, TO_other)`, single support `[TO_other, TD_other)`.
 
@@ -62,8 +63,11 @@ pub struct EventOptions {
     pub debounce_s: f64,
 }
 
-/// Default contact debounce: 20 ms, an order of magnitude below the shortest phase of a walk
-/// (double support, ≈ 0.08 s) and an order above the chatter of the simulated feet (1-3 ms).
+/// Default contact debounce: 20 ms, far below what the two rules compare against (a swing, for
+/// joining, ≈ 0.45 s; a stance, for dropping, ≈ 0.8 s in the default gait) and above the chatter
+/// of the simulated feet (1-3 ms). The gap is measured from the last loaded sample to the next
+/// loaded one, the length of a contact from its first to its last loaded sample; the blips
+/// seen are far from the 20 ms boundary either way.
 pub const DEFAULT_DEBOUNCE_SECONDS: f64 = 0.02;
 
 impl EventOptions {
@@ -93,14 +97,15 @@ pub struct GaitEvent {
     pub time: f64,
 }
 
-/// A maximal run of samples in which one foot is in contact (docs/metrics.md §2.1 step 2).
+/// One contact of a foot: a maximal run of loaded samples, or several joined by the debounce
+/// (the samples of a joined gap are unloaded; docs/metrics.md §1, §2.1 step 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Contact {
     /// The foot in contact.
     pub foot: Foot,
-    /// First sample above the threshold.
+    /// First loaded sample.
     pub first: usize,
-    /// Last sample above the threshold (inclusive).
+    /// Last loaded sample (inclusive).
     pub last: usize,
     /// `false` when the contact was already on at the first sample, so `first` is not a
     /// touchdown.

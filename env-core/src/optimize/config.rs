@@ -102,12 +102,14 @@ impl RunConfig {
         }
         if let Some(t) = self
             .tol_x
-            .filter(|t| !(t.is_finite() && *t > 0.0 && *t < 0.5))
+            .filter(|t| !(t.is_finite() && *t > 0.0 && *t < self.sigma0))
         {
+            // At or above σ₀ it fires after the first generation, and every restart then
+            // doubles the population at once.
             return Err(OptimizeError::InvalidOption {
                 name: "tol_x",
                 value: t.to_string(),
-                reason: "must be in (0, 0.5) (normalised coordinates)",
+                reason: "must be positive and below sigma0 (normalised coordinates)",
             });
         }
         self.base.validate()?;
