@@ -306,24 +306,21 @@ fn tol_x_makes_a_converging_run_restart_and_stop_and_is_a_setting_of_the_checkpo
     config.tol_x = Some(0.003);
     let err = run_with(&config, &dir, &mut Collect::default(), &mut BowlEvaluator).unwrap_err();
     assert!(err.to_string().contains("tol_x"), "{err}");
-    config.tol_x = Some(config.sigma0);
-    let err = run_with(
-        &config,
-        &scratch("tol_x_big"),
-        &mut Collect::default(),
-        &mut BowlEvaluator,
-    )
-    .unwrap_err();
-    assert!(err.to_string().contains("sigma0"), "{err}");
-    config.tol_x = Some(f64::NAN);
-    let err = run_with(
-        &config,
-        &scratch("tol_x_bad"),
-        &mut Collect::default(),
-        &mut BowlEvaluator,
-    )
-    .unwrap_err();
-    assert!(err.to_string().contains("tol_x"), "{err}");
+    // Out of range (at σ₀ or not finite): refused before anything runs.
+    for (bad, dir, says) in [
+        (config.sigma0, "tol_x_big", "sigma0"),
+        (f64::NAN, "tol_x_bad", "tol_x"),
+    ] {
+        config.tol_x = Some(bad);
+        let err = run_with(
+            &config,
+            &scratch(dir),
+            &mut Collect::default(),
+            &mut BowlEvaluator,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains(says), "{err}");
+    }
 }
 
 #[test]
