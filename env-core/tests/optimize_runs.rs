@@ -367,3 +367,51 @@ fn archive_study_writes_one_row_per_archived_gait_and_resumes() {
     assert_eq!(again.added, 0);
     assert_eq!(read(&dir, "study.csv"), text);
 }
+
+#[test]
+fn archive_study_writes_nan_rows_for_gaits_whose_metrics_now_fail_and_goes_on() {
+    use env_core::analysis::StepDownOptions;
+    use env_core::optimize::study::{study, StudyOptions};
+    let dir = scratch("study_unmeasured");
+    run(&tiny(1), &dir, &mut Collect::default()).unwrap();
+    // The same archive, analysed from 5.9 s of a 6 s walk: no stride left for the metrics (as
+    // when today's code finds a stride without single support in an archived gait).
+    let path = dir.join(CHECKPOINT_FILE);
+    let mut checkpoint: Checkpoint = serde_json::from_str(&read(&dir, CHECKPOINT_FILE)).unwrap();
+    checkpoint.config.objective.analysis.skip_seconds = 5.9;
+    std::fs::write(&path, serde_json::to_string(&checkpoint).unwrap()).unwrap();
+    let options = StudyOptions {
+        stepdown: StepDownOptions {
+            max_height: 0.01,
+            drop_after_s: 2.0,
+            walk_on_s: 1.0,
+            ..Default::default()
+        },
+        limit: None,
+    };
+    let csv = dir.join("study.csv");
+    let s = study(
+        std::slice::from_ref(&dir),
+        &csv,
+        &options,
+        &env_core::progress::Silent,
+    )
+    .unwrap();
+    assert!(
+        s.gaits > 0 && s.added == s.gaits && s.unmeasured == s.gaits,
+        "{s:?}"
+    );
+    for line in read(&dir, "study.csv").lines().skip(1) {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells[4], "NaN", "{line}");
+    }
+    // Rows were written: a rerun does not try them again.
+    let again = study(
+        std::slice::from_ref(&dir),
+        &csv,
+        &options,
+        &env_core::progress::Silent,
+    )
+    .unwrap();
+    assert_eq!((again.added, again.unmeasured), (0, 0));
+}

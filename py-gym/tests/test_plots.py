@@ -70,6 +70,17 @@ def test_fig4_from_csv(tmp_path):
     _png(tmp_path / "fig4.png", fig)
 
 
+def test_fig4_skips_the_nan_rows_of_unmeasured_gaits(tmp_path):
+    src = (RESULTS / "fig4_sample.csv").read_text().splitlines()
+    header = src[0].split(",")
+    nan_row = ",".join("NaN" for _ in header)
+    csv_path = tmp_path / "with_nan.csv"
+    csv_path.write_text("\n".join(src + [nan_row]) + "\n")
+    r2, cf, sd, _ = plots._fig4_data(csv_path)
+    assert len(r2) == len(src) - 1 and np.isfinite(r2).all() and np.isfinite(sd).all()
+    _png(tmp_path / "fig4.png", plots.fig4(csv_path))
+
+
 def test_fig4_from_summary_json(tmp_path):
     summary = {
         "fig4": [

@@ -325,6 +325,10 @@ fn archive_study(args: &ArchiveStudyArgs) -> Result<StudySummary, OptimizeError>
 fn print_study(s: &StudySummary) {
     println!("gaits           {}", s.gaits);
     println!("in the CSV      {} ({} added now)", s.done, s.added);
+    println!(
+        "unmeasured      {} of those added (metrics failed on the re-walk: NaN row)",
+        s.unmeasured
+    );
     println!("wall time       {:.1} s", s.wall_seconds);
 }
 

@@ -8,6 +8,13 @@
 //! study goes on where it stopped. Gaits with the same model (the same candidate archived by two
 //! runs, or a rerun) count once.
 //!
+//! **Unmeasurable gaits are rows too.** A gait is walked again under its own run's settings
+//! (engine and analysis from the run's checkpoint), but today's code may still differ from the
+//! one the run used (an engine fix, the contact debounce): when the re-walk's metrics cannot be
+//! computed (e.g. a stride without single support), the gait gets a row with NaN in every
+//! measured column, so the study goes on, a rerun does not retry it, and the count is reported
+//! ([`StudySummary::unmeasured`]).
+//!
 //! **Deterministic.** Gaits are taken in archive order (runs in the order given, records in file
 //! order), in batches walked in parallel on the current rayon pool and written in that order, and
 //! every walk is deterministic: the CSV is the same file for any thread count.
@@ -66,6 +73,26 @@ pub struct StudyRow {
 }
 
 impl StudyRow {
+    /// The row of a gait whose re-walk could not be analysed: its identity, NaN elsewhere.
+    fn unmeasured(g: &Gait) -> Self {
+        Self {
+            hash: g.hash.clone(),
+            run: g.run.clone(),
+            generation: g.record.generation,
+            index: g.record.index,
+            r2: f64::NAN,
+            r2_lsq: f64::NAN,
+            collision_fraction: f64::NAN,
+            collision_fraction_uniform: f64::NAN,
+            max_stepdown_m: f64::NAN,
+            first_failure_m: None,
+            speed_mps: f64::NAN,
+            step_length_m: f64::NAN,
+            cot_mech: f64::NAN,
+            mos_range_m: f64::NAN,
+        }
+    }
+
     fn csv(&self) -> String {
         format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
@@ -106,6 +133,8 @@ pub struct StudySummary {
     pub done: usize,
     /// Rows added by this call.
     pub added: usize,
+    /// Rows added by this call with NaN metrics: the gait's re-walk could not be analysed.
+    pub unmeasured: usize,
     /// Wall-clock seconds of this call.
     pub wall_seconds: f64,
 }
@@ -214,14 +243,19 @@ pub fn measure(
     })
 }
 
-/// Walks one archived gait again ([`measure`] with its run's settings).
+/// Walks one archived gait again ([`measure`] with its run's settings); a gait whose metrics
+/// fail gets the row of [`StudyRow::unmeasured`] (see the module doc), other errors stop.
 fn study_gait(g: &Gait, options: &StudyOptions) -> Result<StudyRow, OptimizeError> {
     let c = &g.config;
     let Measured {
         metrics: m,
         collision_fraction_uniform,
         stepdown: sd,
-    } = measure(&g.model, &c.sim, &c.objective, &options.stepdown)?;
+    } = match measure(&g.model, &c.sim, &c.objective, &options.stepdown) {
+        Ok(measured) => measured,
+        Err(OptimizeError::Evaluation(_)) => return Ok(StudyRow::unmeasured(g)),
+        Err(e) => return Err(e),
+    };
     Ok(StudyRow {
         hash: g.hash.clone(),
         run: g.run.clone(),
@@ -369,8 +403,8 @@ pub fn splice_table(text: &str, table: &str) -> Result<String, OptimizeError> {
 /// to do.
 ///
 /// # Errors
-/// Unreadable run directories or CSV, invalid step-down options, simulation errors; a gait
-/// whose metrics cannot be computed again is an error naming it (archived gaits had metrics).
+/// Unreadable run directories or CSV, invalid step-down options, simulation errors (naming the
+/// gait). A gait whose metrics cannot be computed again is not an error: its row is NaN.
 pub fn study(
     dirs: &[PathBuf],
     csv: &Path,
@@ -401,7 +435,7 @@ pub fn study(
     }
     progress.phase("archived gaits", todo.len() as u64);
     let batch = 2 * rayon::current_num_threads().max(1);
-    let mut added = 0;
+    let (mut added, mut unmeasured) = (0, 0);
     for chunk in todo.chunks(batch) {
         let rows = chunk
             .par_iter()
@@ -419,11 +453,13 @@ pub fn study(
         let text: String = rows.iter().map(StudyRow::csv).collect();
         write(&text)?;
         added += rows.len();
+        unmeasured += rows.iter().filter(|r| r.r2.is_nan()).count();
     }
     Ok(StudySummary {
         gaits: gaits.len(),
         done: done.len() + added,
         added,
+        unmeasured,
         wall_seconds: started.elapsed().as_secs_f64(),
     })
 }

@@ -168,7 +168,9 @@ def _fig4_data(source: "str | os.PathLike[str] | Sequence[dict[str, Any]]") -> t
     r2 = np.array([float(r["r2"]) for r in rows])
     cf = np.array([float(r["collision_fraction"]) for r in rows])
     sd = np.array([float(r[key]) for r in rows])
-    return r2, cf, sd, default
+    # A gait the archive study could not analyse again has NaN metrics: it has no point.
+    keep = np.isfinite(r2) & np.isfinite(cf) & np.isfinite(sd)
+    return r2[keep], cf[keep], sd[keep], default
 
 
 def fig4(summary_or_archive: "str | os.PathLike[str] | Sequence[dict[str, Any]]",
