@@ -154,6 +154,18 @@ def test_optimize_writes_its_run_directory_and_resumes(vpp: Path, tmp_path: Path
         assert [r["generation"] for r in csv.DictReader(f)] == ["0", "1"]
 
 
+def test_optimize_takes_the_integrator_flags_and_its_checkpoint_keeps_them(vpp: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    args = ["optimize", "--task", "min_r2", "--seconds", "2", "--skip", "1", "--lambda", "2", "--quiet",
+            "--no-figures", "--out", out, "--generations", "1"]
+    run([vpp, *args, "--scheme", "multirate", "--step", "0.0005", "--substeps", "10"])
+    sim = json.loads((out / "checkpoint.json").read_text())["config"]["sim"]
+    assert sim["step"] == 0.0005 and sim["scheme"]["multirate"]["substeps"] == 10, sim
+    # Another engine is another run: resuming without the flags is refused, naming the setting.
+    done = run([vpp, *args], check=False)
+    assert done.returncode != 0 and "sim differs" in done.stderr, done.stderr
+
+
 BAD_INPUT = [
     (["simulate", "--bogus"], "unexpected argument"),
     (["simulate", "--seconds", "abc"], "invalid value"),

@@ -11,6 +11,7 @@
 
 pub mod bench;
 pub mod figures;
+pub mod integrator;
 pub mod optimize;
 pub mod progress;
 

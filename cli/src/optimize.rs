@@ -82,6 +82,12 @@ pub struct OptimizeArgs {
     /// Generations (a resumed run continues up to this count).
     #[arg(long, default_value_t = 100)]
     pub generations: usize,
+    /// The engine every walk of the run uses (default `SimOptions::default()`). The study's
+    /// non-IP gaits optimised under the default did not survive the RK4 reference (results/
+    /// README.md); `--scheme semi-implicit-euler` optimises under the converged fine scheme, at
+    /// about 13 times the cost per walk. A setting of the checkpoint.
+    #[command(flatten)]
+    pub integrator: crate::integrator::IntegratorArgs,
     /// Seed, threads, walk length, quiet.
     #[command(flatten)]
     pub common: RunArgs,
@@ -152,6 +158,7 @@ impl OptimizeArgs {
         };
         config.generations = self.generations;
         config.restarts = self.restarts;
+        config.sim = self.integrator.options();
         config.tol_x = self.tol_x;
         config.objective.analysis.collision_weighting = self.cf_weighting.into();
         config.seed = self.common.seed;

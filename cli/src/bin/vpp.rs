@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use env_core::analysis::{
     simulate_with_metrics, stepdown_with, AnalysisOptions, GaitMetrics, StepDownOptions,
     StepDownReport, StrideMetrics, DEFAULT_SKIP_SECONDS,
@@ -22,10 +22,11 @@ use env_core::optimize::study::{
     measure, paper_table, splice_table_into, study, StudyOptions, StudySummary,
 };
 use env_core::optimize::OptimizeError;
-use env_core::sim::{Scheme, StepDownAt, Terrain};
+use env_core::sim::{StepDownAt, Terrain};
 use env_core::{GaitSummary, Model, ModelError, SimOptions, Walker};
 use vpp_cli::bench::{bench, BenchOptions};
 use vpp_cli::figures::{draw_figures, draw_run_plot, FigureArgs};
+use vpp_cli::integrator::IntegratorArgs;
 use vpp_cli::optimize::{print_run, with_threads, OptimizeArgs, RunArgs};
 use vpp_cli::progress::Reporter;
 
@@ -79,16 +80,6 @@ enum Command {
     },
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum SchemeArg {
-    /// Semi-implicit Euler at 20 µs (`SimOptions::fine()`, the fine scheme).
-    SemiImplicitEuler,
-    /// Classical RK4 (the reference oracle).
-    Rk4,
-    /// Multirate: macro step `--step`, `--substeps` contact substeps (the default scheme).
-    Multirate,
-}
-
 #[derive(clap::Args)]
 struct SimulateArgs {
     /// Parameter file (JSON, as printed by `vpp params --default`); default parameters if absent.
@@ -109,48 +100,6 @@ struct SimulateArgs {
     json: bool,
     #[command(flatten)]
     integrator: IntegratorArgs,
-}
-
-/// Integration options shared by every command that simulates.
-#[derive(clap::Args)]
-struct IntegratorArgs {
-    /// Integration scheme (default: multirate, 1 ms / 20 contact / 8 muscle substeps, `SimOptions::default()`).
-    #[arg(long, value_enum)]
-    scheme: Option<SchemeArg>,
-    /// Integration (macro) step (s); the scheme's default if absent.
-    #[arg(long)]
-    step: Option<f64>,
-    /// Fast substeps per step of the multirate scheme.
-    #[arg(long)]
-    substeps: Option<u32>,
-    /// Muscle substeps per step of the multirate scheme (default 1).
-    #[arg(long)]
-    muscle_substeps: Option<u32>,
-}
-
-impl IntegratorArgs {
-    fn options(&self) -> SimOptions {
-        let mut options = match self.scheme {
-            None => SimOptions::default(),
-            Some(SchemeArg::Rk4) => SimOptions::reference(),
-            Some(SchemeArg::SemiImplicitEuler) => SimOptions::fine(),
-            Some(SchemeArg::Multirate) => SimOptions::multirate(),
-        };
-        if let Some(step) = self.step {
-            options.step = step;
-        }
-        if let Scheme::Multirate {
-            substeps,
-            muscle_substeps,
-        } = options.scheme
-        {
-            options.scheme = Scheme::Multirate {
-                substeps: self.substeps.unwrap_or(substeps),
-                muscle_substeps: self.muscle_substeps.unwrap_or(muscle_substeps),
-            };
-        }
-        options
-    }
 }
 
 #[derive(clap::Args)]
