@@ -48,7 +48,7 @@ enum Command {
     /// `vpp optimize` with the candidates of each generation walked by the `eval` queryables
     /// of the servers of a namespace (same options and output directory; the run is
     /// bit-identical to a local one with the same seed).
-    Optimize(OptimizeRemoteArgs),
+    Optimize(Box<OptimizeRemoteArgs>),
     /// A Zenoh router and nothing else: servers and learners on other hosts meet through it
     /// (`--listen`, default tcp/127.0.0.1:7447; TLS and access control from --config). Runs
     /// until killed.
@@ -273,7 +273,7 @@ fn main() -> ExitCode {
                 args.run.out.clone(),
                 args.run.common.quiet,
             );
-            optimize(args).map(|s| {
+            optimize(*args).map(|s| {
                 print_run(&s);
                 draw_run_plot(&figures, &out, quiet);
             })
