@@ -7,8 +7,9 @@
 //! and stride time of the walker's summary (relative), R² of estimator A and the collision
 //! fraction of the gait metrics (absolute; docs/metrics.md §2-§3). The same walks decide the
 //! fidelity gates of docs/model.md §8.5. Then a [`BatchEnv`] of [`BATCH_ENVS`] envs steps on one
-//! and on two threads (best of `repeats` runs each, alternating). Instruction counts are left to callgrind (the command is in
-//! docs/model.md §8.5): hardware counters are not available on every machine.
+//! and on two threads (best of `repeats` runs each, alternating). Instruction counts are left
+//! to callgrind (the command is in docs/model.md §8.5): hardware counters are not available on
+//! every machine.
 
 use std::time::Instant;
 

@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::metrics::checks;
 use crate::metrics::{
     average_speed, cadence, collision_angles, collision_per_stride, detect_gait_events,
     ip_r2_single_support, mean_stride_time, mechanical_cot, mos_at_heel_strikes, steadiness,
@@ -296,14 +297,7 @@ impl Window {
         events: &GaitEvents,
         options: &AnalysisOptions,
     ) -> Result<Self, MetricsError> {
-        let skip = options.skip_seconds;
-        if !(skip.is_finite() && skip >= 0.0) {
-            return Err(MetricsError::InvalidParameter {
-                name: "skip_seconds",
-                value: skip,
-                reason: "must be finite and >= 0",
-            });
-        }
+        let skip = checks::non_negative("skip_seconds", options.skip_seconds)?;
         let strides: Vec<Stride> = events
             .strides
             .iter()

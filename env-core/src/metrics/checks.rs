@@ -78,6 +78,19 @@ pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64, MetricsErr
     }
 }
 
+/// Checks that a scalar parameter is finite and not negative.
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64, MetricsError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(MetricsError::InvalidParameter {
+            name,
+            value,
+            reason: "must be finite and >= 0",
+        })
+    }
+}
+
 /// Checks that the half-open sample range `start..end` is non-empty and inside `len` samples.
 pub(crate) fn range(
     what: &'static str,

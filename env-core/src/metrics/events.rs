@@ -219,13 +219,7 @@ pub fn detect_gait_events(
     checks::time_series(1, time, &[("fz_left", fz_left), ("fz_right", fz_right)])?;
     checks::positive("body_weight", options.body_weight)?;
     checks::positive("threshold_fraction", options.threshold_fraction)?;
-    if !(options.debounce_s.is_finite() && options.debounce_s >= 0.0) {
-        return Err(MetricsError::InvalidParameter {
-            name: "debounce_s",
-            value: options.debounce_s,
-            reason: "must be finite and >= 0",
-        });
-    }
+    checks::non_negative("debounce_s", options.debounce_s)?;
     let threshold = options.threshold();
     let debounced = |foot, fz| debounce(contacts_of(foot, fz, threshold), time, options.debounce_s);
     let left = debounced(Foot::Left, fz_left);

@@ -19,7 +19,7 @@
 //! documented default, and its documentation says so. Bad input never panics: it gives a [`MetricsError`]
 //! that quotes the offending values.
 
-mod checks;
+pub(crate) mod checks;
 pub mod collision;
 mod error;
 pub mod events;
