@@ -504,23 +504,34 @@ fn muscles_substepped(
         Leg::BOTH.map(|leg| crate::muscle::leg_geometry(mp, leg.joints().map(|j| q_end[j])).length);
     let hs = h / f64::from(substeps);
     let decay = activation_decay(plant, hs);
+    // The substeps run outermost: each muscle is a chain of dependent divisions and an exp,
+    // and 14 independent chains side by side keep the divider busy (the same operations in
+    // the same order per muscle as one chain after another, so the results are bit-identical).
+    let mut a: [f64; NM] = core::array::from_fn(|k| x[ACT + k]);
+    let mut l: [f64; NM] = core::array::from_fn(|k| x[LCE + k] + hs * ev.lce_rate[k]);
+    let mut force_sum = ev.mtu_force;
+    for j in 1..substeps {
+        let s = f64::from(j) / f64::from(substeps);
+        for k in 0..NM {
+            let (m0, m1) = (ev.mtu_length[k], end_length[k / 7][k % 7]);
+            a[k] = stim[k] + (a[k] - stim[k]) * decay;
+            let (f, v) = contraction_with(
+                plant.ln_c,
+                mp,
+                &mp.mtu[k % 7],
+                a[k],
+                l[k],
+                m0 + s * (m1 - m0),
+            );
+            force_sum[k] += f;
+            l[k] += hs * v;
+        }
+    }
     let mut change = [0.0; NM];
     for k in 0..NM {
-        let mtu = &mp.mtu[k % 7];
-        let (mut a, l0) = (x[ACT + k], x[LCE + k]);
-        let (m0, m1) = (ev.mtu_length[k], end_length[k / 7][k % 7]);
-        let (mut l, mut force_sum) = (l0, ev.mtu_force[k]);
-        l += hs * ev.lce_rate[k];
-        for j in 1..substeps {
-            let s = f64::from(j) / f64::from(substeps);
-            a = stim[k] + (a - stim[k]) * decay;
-            let (f, v) = contraction_with(plant.ln_c, mp, mtu, a, l, m0 + s * (m1 - m0));
-            force_sum += f;
-            l += hs * v;
-        }
-        y[ACT + k] = stim[k] + (a - stim[k]) * decay;
-        y[LCE + k] = l;
-        change[k] = force_sum / f64::from(substeps) - ev.mtu_force[k];
+        y[ACT + k] = stim[k] + (a[k] - stim[k]) * decay;
+        y[LCE + k] = l[k];
+        change[k] = force_sum[k] / f64::from(substeps) - ev.mtu_force[k];
     }
     change
 }
