@@ -64,16 +64,35 @@ impl HipFrame {
     }
 
     /// `Pᵀ·M·P`: a matrix of the ball-rooted coordinates (mass, inertia) in hip-rooted ones.
+    ///
+    /// `M·P` then `Pᵀ·(M·P)`, each as three rank-one updates by the rows of `P − I`. Those rows
+    /// have at most five nonzeros of eleven (the left leg's chain and sheet), and only they are
+    /// visited: a zero term adds nothing, so this is the dense update's sum in its order.
     pub fn congruence(&self, m: &MatQ) -> MatQ {
         let mut mp = *m;
         for (k, &c) in ROOT.iter().enumerate() {
-            mp += m.column(c) * self.delta.row(k);
+            for (j, d) in self.nonzeros(k) {
+                for i in 0..NQ {
+                    mp[(i, j)] += m[(i, c)] * d;
+                }
+            }
         }
         let mut out = mp;
         for (k, &c) in ROOT.iter().enumerate() {
-            out += self.delta.row(k).transpose() * mp.row(c);
+            for (i, d) in self.nonzeros(k) {
+                for j in 0..NQ {
+                    out[(i, j)] += d * mp[(c, j)];
+                }
+            }
         }
         out
+    }
+
+    /// The nonzero entries `(column, value)` of row `k` of `P − I`.
+    fn nonzeros(&self, k: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        (0..NQ)
+            .map(move |j| (j, self.delta[(k, j)]))
+            .filter(|(_, d)| *d != 0.0)
     }
 
     /// `Pᵀ·f`: a generalised force of the ball-rooted coordinates in hip-rooted ones.
