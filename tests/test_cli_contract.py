@@ -166,6 +166,22 @@ def test_optimize_takes_the_integrator_flags_and_its_checkpoint_keeps_them(vpp: 
     assert done.returncode != 0 and "sim differs" in done.stderr, done.stderr
 
 
+def test_paper_table_walks_every_gait_under_the_integrator_flags(vpp: Path, tmp_path: Path) -> None:
+    readme = tmp_path / "README.md"
+    readme.write_text("before\n<!-- paper-table -->\nold\n<!-- /paper-table -->\nafter\n")
+    args = ["paper-table", "--gait", "default=gh2010", "--max-stepdown", "0.01", "--threads", "1"]
+    fine = run([vpp, *args, "--scheme", "semi-implicit-euler", "--readme", readme]).stdout
+    rows = [line for line in fine.splitlines() if line.startswith("| default |")]
+    assert len(rows) == 1, fine
+    r2_cell = rows[0].split("|")[2].split("/")[0].strip()
+    walked = json.loads(run([vpp, "evaluate", "--seconds", "20", "--json", "--scheme",
+                             "semi-implicit-euler"]).stdout)
+    assert r2_cell == f"{walked['r2']:.3f}", (r2_cell, walked["r2"])
+    assert fine.strip() in readme.read_text() and "old" not in readme.read_text()
+    default = run([vpp, *args]).stdout
+    assert default != fine, "the default engine and the fine scheme walk different gaits"
+
+
 BAD_INPUT = [
     (["simulate", "--bogus"], "unexpected argument"),
     (["simulate", "--seconds", "abc"], "invalid value"),
@@ -184,6 +200,7 @@ BAD_INPUT = [
     (["reproduce", "--budget", "bogus", "--out", "{tmp}"], "budget"),
     (["params", "--default", "--paper"], "cannot be used with"),
     (["bench", "--seconds", "0"], "--seconds"),
+    (["paper-table", "--gait", "default=gh2010", "--step", "0.5"], "step"),
 ]
 
 

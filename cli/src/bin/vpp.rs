@@ -23,7 +23,7 @@ use env_core::optimize::study::{
 };
 use env_core::optimize::OptimizeError;
 use env_core::sim::{StepDownAt, Terrain};
-use env_core::{GaitSummary, Model, ModelError, SimOptions, Walker};
+use env_core::{GaitSummary, Model, ModelError, Walker};
 use vpp_cli::bench::{bench, BenchOptions};
 use vpp_cli::figures::{draw_figures, draw_run_plot, FigureArgs};
 use vpp_cli::integrator::IntegratorArgs;
@@ -220,6 +220,10 @@ struct PaperTableArgs {
     /// Worker threads (default: all cores). The table does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// The engine every gait walks under (the non-IP R² moves by tens with the integrator, so
+    /// the study's table is made under the RK4 reference: `--scheme rk4`).
+    #[command(flatten)]
+    integrator: IntegratorArgs,
 }
 
 fn parse_gait(s: &str) -> Result<(String, String), String> {
@@ -235,6 +239,7 @@ fn paper_table_command(args: &PaperTableArgs) -> Result<String, OptimizeError> {
         ..Default::default()
     };
     let objective = env_core::optimize::objective::ObjectiveOptions::default();
+    let sim = args.integrator.options();
     let rows = with_threads(args.threads, || {
         args.gaits
             .par_iter()
@@ -243,7 +248,7 @@ fn paper_table_command(args: &PaperTableArgs) -> Result<String, OptimizeError> {
                     "gh2010" => Model::default(),
                     f => Model::load(std::path::Path::new(f))?,
                 };
-                let m = measure(&model, &SimOptions::default(), &objective, &stepdown)?;
+                let m = measure(&model, &sim, &objective, &stepdown)?;
                 Ok((name.clone(), m))
             })
             .collect::<Result<Vec<_>, OptimizeError>>()
