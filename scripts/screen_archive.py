@@ -25,13 +25,17 @@ import csv
 import json
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Iterable
 
 
-def candidates(lines: Iterable[str], below: float, top: int) -> list[dict[str, Any]]:
+def candidates(lines: Iterable[str], below: float, top: int,
+               spread: bool = False) -> list[dict[str, Any]]:
     """The steady archived gaits with R² < ``below``, most negative first, at most ``top``
-    (gaits with identical reflex values count once)."""
+    (gaits with identical reflex values count once). With ``spread``, the ``top`` are taken
+    evenly over the whole ranking instead of from its most negative end: how far down the
+    faithful survivors go, not only whether the extremes survive."""
     seen: set[str] = set()
     rows = []
     for line in lines:
@@ -47,6 +51,9 @@ def candidates(lines: Iterable[str], below: float, top: int) -> list[dict[str, A
         seen.add(key)
         rows.append(entry)
     rows.sort(key=lambda e: e["metrics"]["r2"])
+    if spread and len(rows) > top:
+        step = (len(rows) - 1) / max(top - 1, 1)
+        return [rows[round(i * step)] for i in range(top)]
     return rows[:top]
 
 
@@ -80,14 +87,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scheme", default="semi-implicit-euler", help="`vpp evaluate --scheme`")
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--vpp", default="target/release/vpp")
+    ap.add_argument("--spread", action="store_true",
+                    help="take the --top evenly over the ranking, not its most negative end")
+    ap.add_argument("--jobs", type=int, default=1, help="walks at once (rows keep their order)")
     ap.add_argument("--out", type=Path, required=True, help="CSV to write")
     args = ap.parse_args(argv)
-    if args.top < 1:
-        ap.error("--top must be at least 1")
+    if args.top < 1 or args.jobs < 1:
+        ap.error("--top and --jobs must be at least 1")
 
     base = json.loads((args.run / "best.json").read_text())
     with open(args.run / "archive.jsonl") as f:
-        picked = candidates(f, args.below, args.top)
+        picked = candidates(f, args.below, args.top, args.spread)
     models = args.out.with_suffix("")
     models.mkdir(parents=True, exist_ok=True)
     fields = ["generation", "evaluation", "r2_archived", "speed_archived", "r2", "speed_mps",
@@ -95,27 +105,35 @@ def main(argv: list[str] | None = None) -> int:
     with open(args.out, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
-        for i, entry in enumerate(picked):
+        files = []
+        for entry in picked:
             model_file = models / f"g{entry['generation']}_e{entry['evaluation']}.json"
             model_file.write_text(json.dumps(model_with(base, entry["params"]), indent=1))
-            r = evaluate(args.vpp, model_file, args.scheme, args.seconds)
-            w.writerow({
-                "generation": entry["generation"], "evaluation": entry["evaluation"],
-                "r2_archived": entry["metrics"]["r2"],
-                "speed_archived": entry["metrics"]["speed_mps"],
-                "r2": r.get("r2"), "speed_mps": r.get("speed_mps"),
-                "step_length_m": r.get("step_length_m"),
-                "collision_fraction": r.get("collision_fraction"),
-                "steady": r.get("steady"), "fell": r.get("fell"),
-                "fall_reason": json.dumps(r.get("fall_reason")) if r.get("fall_reason") else "",
-                "model": str(model_file),
-            })
-            f.flush()
-            print(f"[screen] {i + 1}/{len(picked)} archived R² {entry['metrics']['r2']:.1f} -> "
-                  f"{args.scheme} R² {r.get('r2')} steady {r.get('steady')} fell {r.get('fell')}",
-                  file=sys.stderr)
+            files.append(model_file)
+        with ThreadPoolExecutor(args.jobs) as pool:
+            walks = pool.map(lambda m: evaluate(args.vpp, m, args.scheme, args.seconds), files)
+            for i, (entry, model_file, r) in enumerate(zip(picked, files, walks)):
+                write_row(w, entry, model_file, r)
+                f.flush()
+                print(f"[screen] {i + 1}/{len(picked)} archived R² {entry['metrics']['r2']:.1f} "
+                      f"-> {args.scheme} R² {r.get('r2')} steady {r.get('steady')} "
+                      f"fell {r.get('fell')}", file=sys.stderr)
     return 0
 
+
+def write_row(w: csv.DictWriter, entry: dict[str, Any], model_file: Path,
+              r: dict[str, Any]) -> None:
+    """One CSV row: the archived gait and what its walk under the screening scheme gave."""
+    w.writerow({
+        "generation": entry["generation"], "evaluation": entry["evaluation"],
+        "r2_archived": entry["metrics"]["r2"], "speed_archived": entry["metrics"]["speed_mps"],
+        "r2": r.get("r2"), "speed_mps": r.get("speed_mps"),
+        "step_length_m": r.get("step_length_m"),
+        "collision_fraction": r.get("collision_fraction"),
+        "steady": r.get("steady"), "fell": r.get("fell"),
+        "fall_reason": json.dumps(r.get("fall_reason")) if r.get("fall_reason") else "",
+        "model": str(model_file),
+    })
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -41,6 +41,10 @@ def test_candidates_are_the_steady_gaits_below_the_threshold_most_negative_first
     assert [e["generation"] for e in picked] == [3, 1, 5]
     assert [e["generation"] for e in screen.candidates(lines, below=-252.0, top=2)] == [3, 1]
     assert screen.candidates(lines, below=-1000.0, top=10) == []
+    # Spread over the ranking: the most and the least negative below the threshold, and between.
+    many = [entry(g, -300.0 - g) for g in range(10)]
+    spread = screen.candidates(many, below=-252.0, top=4, spread=True)
+    assert [e["generation"] for e in spread] == [9, 6, 3, 0]
 
 
 def test_the_model_gets_the_archived_reflex_values_and_nothing_else() -> None:
