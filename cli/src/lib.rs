@@ -14,6 +14,7 @@ pub mod figures;
 pub mod integrator;
 pub mod optimize;
 pub mod progress;
+pub mod study;
 
 /// Lets a closed standard output end the process quietly, as it ends any other Unix tool.
 ///

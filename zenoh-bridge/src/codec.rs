@@ -49,13 +49,18 @@ pub enum Kind {
     Episode = 10,
     /// `reset` key with `close = 1`: drop a session (reply `Ack`).
     Ack = 11,
+    /// `eval` query of the whole-archive study: `params`, `stepdown`, optional `model`, `sim`,
+    /// `objective` (as `EvalRequest`).
+    MeasureRequest = 12,
+    /// `measure` reply: `measures`, `measure_names`.
+    MeasureReply = 13,
     /// Error reply: `code`, `message`.
     Error = 127,
 }
 
 impl Kind {
     /// All kinds, for decoding.
-    pub const ALL: [Kind; 12] = [
+    pub const ALL: [Kind; 14] = [
         Kind::InfoRequest,
         Kind::InfoReply,
         Kind::ResetRequest,
@@ -67,6 +72,8 @@ impl Kind {
         Kind::Chunk,
         Kind::Episode,
         Kind::Ack,
+        Kind::MeasureRequest,
+        Kind::MeasureReply,
         Kind::Error,
     ];
 

@@ -156,9 +156,14 @@ impl EvalSettings {
     /// An `EvalRequest` for `params` (rows of `ReflexParams::COUNT` values) that fixes every
     /// setting, so the server's own env model and options play no part.
     pub fn request(&self, seq: u64, params: &[f64]) -> Message {
+        self.request_of(Kind::EvalRequest, seq, params)
+    }
+
+    /// A request of `kind` with `params` and every setting (the fields of an `EvalRequest`).
+    pub(crate) fn request_of(&self, kind: Kind, seq: u64, params: &[f64]) -> Message {
         let k = (params.len() / ReflexParams::COUNT) as u32;
         let json = |v: &dyn erased_json::Json| v.json();
-        Message::new(Kind::EvalRequest, seq)
+        Message::new(kind, seq)
             .with(
                 "params",
                 vec![k, ReflexParams::COUNT as u32],
@@ -192,7 +197,7 @@ impl EvalSettings {
     }
 }
 
-mod erased_json {
+pub(crate) mod erased_json {
     /// A setting as compact JSON (serde_json with `float_roundtrip`, so floats come back
     /// bit for bit).
     pub trait Json {

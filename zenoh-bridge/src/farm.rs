@@ -16,13 +16,16 @@ use std::time::Duration;
 
 use env_core::optimize::objective::{Outcome, Score};
 use env_core::optimize::run::{CandidateBatch, CandidateEvaluator};
+use env_core::optimize::study::{GaitMeasurer, GaitMeasures, StudyBatch};
 use env_core::optimize::OptimizeError;
 use env_core::params::ReflexParams;
+use env_core::Model;
 use zenoh::Session;
 
 use crate::client::{discover, ClientError, Pending, Server};
-use crate::codec::ErrorCode;
+use crate::codec::{ErrorCode, Message};
 use crate::eval::{self, EvalSettings};
+use crate::measure::{self, MeasureSettings};
 
 /// Which servers walk the candidates.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -137,16 +140,17 @@ impl RemoteEvaluator {
             .collect()
     }
 
-    /// Walks the rows of `params` (one reflex vector per candidate) on `servers`, re-sending
-    /// lost shares; returns the results in row order.
-    fn walk(
+    /// Sends the `k` items (candidates or gaits) in shares to `servers`, each share as the
+    /// message `request` makes of its item indices, decodes each reply with `decode` (the
+    /// reply, the share's length) and re-sends lost shares; returns the results in item order.
+    fn farm<R>(
         &mut self,
-        settings: &EvalSettings,
-        params: &[f64],
+        k: usize,
         mut servers: Vec<Server>,
-    ) -> Result<Vec<(Outcome, Score)>, String> {
-        let k = params.len() / ReflexParams::COUNT;
-        let mut results: Vec<Option<(Outcome, Score)>> = vec![None; k];
+        request: impl Fn(&[usize]) -> Message,
+        decode: impl Fn(&Message, usize) -> Result<Vec<R>, String>,
+    ) -> Result<Vec<R>, String> {
+        let mut results: Vec<Option<R>> = (0..k).map(|_| None).collect();
         let mut todo: Vec<usize> = (0..k).collect();
         while !todo.is_empty() {
             if servers.is_empty() {
@@ -157,8 +161,7 @@ impl RemoteEvaluator {
                     .map(|l| format!("{}: {}", l.server, l.why))
                     .collect();
                 return Err(format!(
-                    "candidates {todo:?} of generation {}: no server left in namespace {:?} \
-                     ({})",
+                    "items {todo:?} of batch {}: no server left in namespace {:?} ({})",
                     self.generation,
                     self.namespace,
                     lost.join("; ")
@@ -170,17 +173,8 @@ impl RemoteEvaluator {
                 .enumerate()
                 .filter(|(_, share)| !share.is_empty())
                 .map(|(s, share)| {
-                    let rows: Vec<f64> = share
-                        .iter()
-                        .flat_map(|&c| {
-                            params[c * ReflexParams::COUNT..(c + 1) * ReflexParams::COUNT]
-                                .iter()
-                                .copied()
-                        })
-                        .collect();
                     let server = &servers[s];
-                    let pending =
-                        server.send(&server.client_keys.eval(), &settings.request(0, &rows));
+                    let pending = server.send(&server.client_keys.eval(), &request(&share));
                     (s, share, pending)
                 })
                 .collect();
@@ -189,7 +183,7 @@ impl RemoteEvaluator {
             for (s, share, pending) in sent {
                 let reply = pending.and_then(Pending::receive);
                 let decoded = match reply {
-                    Ok(msg) => eval::outcomes_of_reply(&msg, share.len(), &settings.objective)
+                    Ok(msg) => decode(&msg, share.len())
                         .map_err(|e| format!("server {}: {e}", servers[s].name)),
                     Err(
                         e @ (ClientError::Gone { .. }
@@ -206,7 +200,7 @@ impl RemoteEvaluator {
                         };
                         if self.verbose {
                             eprintln!(
-                                "vpp-bridge: server {} lost candidates {:?} of generation {} ({}); \
+                                "vpp-bridge: server {} lost items {:?} of batch {} ({}); \
                                  re-sending them",
                                 lost.server, lost.candidates, lost.generation, lost.why
                             );
@@ -233,6 +227,52 @@ impl RemoteEvaluator {
         }
         Ok(results.into_iter().flatten().collect())
     }
+
+    /// The reflex vectors of `models` as rows, after checking that each differs from `base` in
+    /// its reflex parameters only (what a request can carry: the base once, a vector each).
+    fn reflex_rows(base: &Model, models: &[&Model]) -> Result<Vec<f64>, OptimizeError> {
+        for (k, m) in models.iter().enumerate() {
+            let mut same = (*m).clone();
+            same.reflex = base.reflex.clone();
+            if same != *base {
+                return Err(OptimizeError::Evaluation(format!(
+                    "model {k} differs from the base model outside the reflex parameters; \
+                     a request cannot carry it"
+                )));
+            }
+        }
+        Ok(models.iter().flat_map(|m| m.reflex.to_vec()).collect())
+    }
+
+    /// The rows of `params` for the item indices of a share.
+    fn share_rows(params: &[f64], share: &[usize]) -> Vec<f64> {
+        share
+            .iter()
+            .flat_map(|&c| params[c * ReflexParams::COUNT..(c + 1) * ReflexParams::COUNT].iter())
+            .copied()
+            .collect()
+    }
+
+    /// [`RemoteEvaluator::farm`] of one batch on the servers of now, counted as a batch.
+    fn farm_batch<R>(
+        &mut self,
+        params: &[f64],
+        request: impl Fn(&[f64]) -> Message,
+        decode: impl Fn(&Message, usize) -> Result<Vec<R>, String>,
+    ) -> Result<Vec<R>, OptimizeError> {
+        let servers = self
+            .servers()
+            .map_err(|e| OptimizeError::Evaluation(e.to_string()))?;
+        let k = params.len() / ReflexParams::COUNT;
+        let result = self.farm(
+            k,
+            servers,
+            |share| request(&Self::share_rows(params, share)),
+            decode,
+        );
+        self.generation += 1;
+        result.map_err(OptimizeError::Evaluation)
+    }
 }
 
 impl CandidateEvaluator for RemoteEvaluator {
@@ -245,29 +285,39 @@ impl CandidateEvaluator for RemoteEvaluator {
             sim: batch.sim.clone(),
             objective: batch.objective.clone(),
         };
-        // The request sends the base once and a reflex vector per candidate: check that this
-        // is all that differs (the contract of `CandidateBatch::base`).
-        for (k, m) in batch.models.iter().enumerate() {
-            let mut same = m.clone();
-            same.reflex = batch.base.reflex.clone();
-            if same != *batch.base {
-                return Err(OptimizeError::Evaluation(format!(
-                    "candidate {k} differs from the base model outside the reflex parameters; \
-                     the eval request cannot carry it"
-                )));
-            }
-        }
-        let params: Vec<f64> = batch
-            .models
-            .iter()
-            .flat_map(|m| m.reflex.to_vec())
-            .collect();
-        let servers = self
-            .servers()
-            .map_err(|e| OptimizeError::Evaluation(e.to_string()))?;
-        let result = self.walk(&settings, &params, servers);
-        self.generation += 1;
-        result.map_err(OptimizeError::Evaluation)
+        let models: Vec<&Model> = batch.models.iter().collect();
+        let params = Self::reflex_rows(batch.base, &models)?;
+        self.farm_batch(
+            &params,
+            |rows| settings.request(0, rows),
+            |msg, k| eval::outcomes_of_reply(msg, k, &settings.objective),
+        )
+    }
+}
+
+/// The whole-archive study with the gaits walked by the servers (`vpp-bridge archive-study`):
+/// each batch goes out as `MeasureRequest` shares, like a generation's candidates.
+impl GaitMeasurer for RemoteEvaluator {
+    fn batch_size(&self) -> usize {
+        // Enough for every server's threads; the servers are not known before the batch.
+        64
+    }
+
+    fn measure(&mut self, batch: &StudyBatch<'_>) -> Result<Vec<GaitMeasures>, OptimizeError> {
+        let settings = MeasureSettings {
+            eval: EvalSettings {
+                base: batch.base.clone(),
+                sim: batch.sim.clone(),
+                objective: batch.objective.clone(),
+            },
+            stepdown: *batch.stepdown,
+        };
+        let params = Self::reflex_rows(batch.base, batch.models)?;
+        self.farm_batch(
+            &params,
+            |rows| settings.request(0, rows),
+            measure::measures_of_reply,
+        )
     }
 }
 

@@ -11,7 +11,8 @@
 //! | [`eval`] | model + reflex vectors + sim/objective settings → outcomes, staged costs; eval messages |
 //! | [`server`] | a Zenoh session + [`server::ServerOptions`] → queryables, liveliness, rollouts |
 //! | [`client`] | requests to one server, discovery, [`client::RemoteBatchEnv`] (reset/step over the wire) |
-//! | [`farm`] | a CMA-ES generation → shares over the `eval` of several servers → outcomes (distributed CMA-ES) |
+//! | [`measure`] | model + reflex vectors + run settings + step-down protocol → the study's gait measures; measure messages |
+//! | [`farm`] | a CMA-ES generation or a batch of archived gaits → shares over the `eval` of several servers → outcomes or measures in order |
 //!
 //! ```
 //! use vpp_bridge::codec::{Data, Kind, Message};
@@ -31,6 +32,7 @@ pub mod config;
 pub mod eval;
 pub mod farm;
 pub mod keys;
+pub mod measure;
 pub mod server;
 
 /// Errors of the bridge outside a single request (those become error replies).

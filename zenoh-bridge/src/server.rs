@@ -31,6 +31,7 @@ use zenoh::{Session, Wait};
 use crate::codec::{Data, ErrorCode, Kind, Message, VERSION};
 use crate::eval::{self, EvalSettings, METRIC_NAMES};
 use crate::keys::{ClientKeys, ServerKeys};
+use crate::measure::{self, MeasureSettings};
 use crate::BridgeError;
 
 /// Bytes of a session token (128 random bits).
@@ -301,8 +302,16 @@ struct EvalJob {
     client: String,
     /// Its work, simulated milliseconds (released when answered).
     cost_ms: u64,
-    settings: EvalSettings,
+    work: EvalWork,
     params: Vec<f64>,
+}
+
+/// What an admitted request on the `eval` key asks for.
+enum EvalWork {
+    /// `EvalRequest`: walk and score each reflex vector (distributed CMA-ES).
+    Eval(EvalSettings),
+    /// `MeasureRequest`: the study's measures of each gait (the whole-archive study).
+    Measure(MeasureSettings),
 }
 
 /// Admitted requests waiting for one worker, a queue per client, taken so that no client waits
@@ -639,6 +648,7 @@ fn info_json(opts: &ServerOptions, keys: &ServerKeys) -> String {
         "reflex_params": ReflexParams::NAMES,
         "reflex_defaults": spec.spec.model.reflex.to_vec(),
         "eval_metrics": METRIC_NAMES,
+        "study_measures": env_core::optimize::study::MEASURE_NAMES,
         "chunk_steps": opts.chunk_steps,
         "max_sessions": opts.max_sessions,
         "max_sessions_per_client": opts.max_sessions_per_client,
@@ -1057,7 +1067,7 @@ fn publish_rollouts(opts: &ServerOptions, s: &mut ClientSession) {
     }
 }
 
-/// Decodes and admits an eval request of the client of its key: answered at once when it is
+/// Decodes and admits an eval or measure request of the client of its key: answered at once when it is
 /// bad or the client's work in flight plus its own would pass `max_eval_seconds`; else
 /// counted in and handed to the eval worker.
 fn admit_eval(shared: &Shared, query: &Query) -> Option<EvalJob> {
@@ -1073,7 +1083,9 @@ fn admit_eval(shared: &Shared, query: &Query) -> Option<EvalJob> {
     let key = query.key_expr().as_str();
     let admitted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let client = client_of(shared, key)?;
-        expect(&msg, Kind::EvalRequest)?;
+        if !matches!(msg.kind, Kind::EvalRequest | Kind::MeasureRequest) {
+            expect(&msg, Kind::EvalRequest)?;
+        }
         let (k, params) = msg.f64_rows("params", ReflexParams::COUNT as u32)?;
         if k > eval::MAX_CANDIDATES {
             return Err(Failure(
@@ -1085,9 +1097,18 @@ fn admit_eval(shared: &Shared, query: &Query) -> Option<EvalJob> {
             ));
         }
         let spec = &shared.opts.spec.spec;
-        let settings = EvalSettings::of_request(&msg, &spec.model, &spec.sim)
-            .map_err(|e| Failure(ErrorCode::BadRequest, e))?;
-        let seconds = k as f64 * settings.objective.sim_seconds;
+        let bad = |e| Failure(ErrorCode::BadRequest, e);
+        let (work, seconds_each) = if msg.kind == Kind::MeasureRequest {
+            let settings =
+                MeasureSettings::of_request(&msg, &spec.model, &spec.sim).map_err(bad)?;
+            let seconds = settings.seconds_per_gait();
+            (EvalWork::Measure(settings), seconds)
+        } else {
+            let settings = EvalSettings::of_request(&msg, &spec.model, &spec.sim).map_err(bad)?;
+            let seconds = settings.objective.sim_seconds;
+            (EvalWork::Eval(settings), seconds)
+        };
+        let seconds = k as f64 * seconds_each;
         // Simulated milliseconds, whole: sums and differences stay exact.
         let cost_ms = (seconds * 1000.0).ceil() as u64;
         let cap = shared.opts.max_eval_seconds;
@@ -1105,16 +1126,16 @@ fn admit_eval(shared: &Shared, query: &Query) -> Option<EvalJob> {
             ));
         }
         *in_flight.entry(client.to_string()).or_default() += cost_ms;
-        Ok((client.to_string(), cost_ms, settings, params.to_vec()))
+        Ok((client.to_string(), cost_ms, work, params.to_vec()))
     }));
     match admitted {
-        Ok(Ok((client, cost_ms, settings, params))) => Some(EvalJob {
+        Ok(Ok((client, cost_ms, work, params))) => Some(EvalJob {
             query: query.clone(),
             start,
             seq: msg.seq,
             client,
             cost_ms,
-            settings,
+            work,
             params,
         }),
         Ok(Err(Failure(code, text))) => {
@@ -1131,11 +1152,14 @@ fn admit_eval(shared: &Shared, query: &Query) -> Option<EvalJob> {
 
 /// Walks an admitted eval request, releases its work from its client's count and answers it.
 fn run_eval(shared: &Shared, job: EvalJob) {
-    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        job.settings.evaluate_all(&job.params)
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match &job.work {
+        EvalWork::Eval(settings) => settings.evaluate_all(&job.params).map(|r| eval::reply(&r)),
+        EvalWork::Measure(settings) => settings
+            .measure_all(&job.params)
+            .map(|rows| measure::reply(&rows)),
     }));
     let mut reply = match result {
-        Ok(Ok(results)) => eval::reply(&results),
+        Ok(Ok(reply)) => reply,
         Ok(Err(e)) => Message::error(job.seq, ErrorCode::Env, e),
         Err(_) => Message::error(job.seq, ErrorCode::Internal, "eval panicked"),
     };

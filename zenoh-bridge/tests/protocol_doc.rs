@@ -1,7 +1,7 @@
 //! PROTOCOL.md against a real server: its tables (kinds, symbols, the field table of every kind,
 //! the `info` JSON keys, the error codes) are parsed, and every message a server inside this
 //! process sends (info, reset, step over the queryable and the step stream with a same-step
-//! autoreset, eval, error replies, pings, rollout chunks and episodes) is checked against them:
+//! autoreset, eval, measure, error replies, pings, rollout chunks and episodes) is checked against them:
 //! each field documented for its kind, with the documented dtype and dimensions (the symbols
 //! resolved from `info`), each field the document says is always sent present, each documented
 //! field seen at least once. Request fields are checked the other way: each documented dtype is
@@ -738,6 +738,19 @@ fn protocol_md_describes_what_a_real_server_sends_and_accepts() {
         "PROTOCOL.md should quote the error of a walk within the skip: {text}"
     );
 
+    // Measure: the same walk and one 1 cm step-down; the 6 s walk has no metrics, so the row
+    // is NaN (the measured case is remote.rs's study test).
+    let measure = Message::new(Kind::MeasureRequest, 502)
+        .with("params", vec![1, 27], Data::F64(defaults.clone()))
+        .with("seconds", vec![], Data::F64(vec![6.0]))
+        .with_str(
+            "stepdown",
+            r#"{"max_height": 0.01, "drop_after_s": 6, "walk_on_s": 2}"#,
+        );
+    let reply = query(&client, &keys.eval(), &measure);
+    c.check("measure", &reply);
+    assert_eq!(reply.kind, Kind::MeasureReply, "{:?}", error_of(&reply));
+
     // Request fields: every documented dtype accepted, every other one bad_request; a required
     // field required.
     check_request_fields(&mut c, &client, &keys, n, a);
@@ -849,6 +862,7 @@ fn check_request_fields(c: &mut Checker, client: &Session, keys: &ClientKeys, n:
         Data::F32(vec![0.0; n * a]),
     );
     let empty_eval = || Message::new(Kind::EvalRequest, 0);
+    let empty_measure = || Message::new(Kind::MeasureRequest, 0).with_str("stepdown", "{}");
     let no_params = || Data::F64(Vec::new());
     let probe = |kind: Kind, field: &str| -> Probe {
         let without = |m: &Message| {
@@ -894,6 +908,15 @@ fn check_request_fields(c: &mut Checker, client: &Session, keys: &ClientKeys, n:
             (Kind::EvalRequest, "seconds") => p(
                 keys.eval(),
                 empty_eval().with("params", vec![0, 27], no_params()),
+                vec![6.0],
+                vec![],
+            ),
+            (Kind::MeasureRequest, "params") => {
+                p(keys.eval(), empty_measure(), vec![], vec![0, 27])
+            }
+            (Kind::MeasureRequest, "seconds") => p(
+                keys.eval(),
+                empty_measure().with("params", vec![0, 27], no_params()),
                 vec![6.0],
                 vec![],
             ),

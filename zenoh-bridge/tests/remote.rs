@@ -1,5 +1,6 @@
 //! The Rust clients against real `vpp-bridge serve` processes on loopback (free ports, scouting
-//! off): a CMA-ES run farmed out to two servers writes the files of a local run, a
+//! off): a CMA-ES run farmed out to two servers writes the files of a local run, so does an
+//! archive study (the CSV of a local study), a
 //! server killed mid-generation loses its share to the other, a remote batch steps like a
 //! local `BatchEnv` over the step queryable and the step stream, the step stream answers bad
 //! messages with error replies, and a killed server is an error at once.
@@ -150,6 +151,53 @@ fn a_run_farmed_out_to_two_servers_writes_the_files_of_a_local_run() {
         checkpoint_without_wall(&remote),
         checkpoint_without_wall(&local)
     );
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn an_archive_study_farmed_out_to_two_servers_writes_the_csv_of_a_local_study() {
+    use env_core::analysis::StepDownOptions;
+    use env_core::optimize::study::{study, study_with, StudyOptions};
+    use env_core::progress::Silent;
+
+    let ports = free_ports::<2>();
+    let (_a, _b) = (
+        serve("study", "s0", ports[0], 1),
+        serve("study", "s1", ports[1], 1),
+    );
+    let tmp = std::env::temp_dir().join(format!("vpp-farm-study-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let dir = tmp.join("run");
+    let mut quiet = |_: &env_core::optimize::run::GenerationReport| {};
+    let summary = run(&short_run(), &dir, &mut quiet).expect("local run");
+    assert!(summary.archived >= 2, "{summary:?}");
+    let options = StudyOptions {
+        stepdown: StepDownOptions {
+            max_height: 0.02,
+            ..StepDownOptions::default()
+        },
+        limit: None,
+    };
+    let (local, remote) = (tmp.join("local.csv"), tmp.join("remote.csv"));
+    let dirs = [dir];
+    let here = study(&dirs, &local, &options, &Silent).expect("local study");
+
+    let session = client(&ports);
+    let mut farm = RemoteEvaluator::new(
+        &session,
+        "study",
+        Servers::Discover { expect: 2 },
+        Duration::from_secs(600),
+    );
+    let there = study_with(&dirs, &remote, &options, &Silent, &mut farm).expect("remote study");
+    assert!(farm.lost.is_empty(), "{:?}", farm.lost);
+    assert_eq!(
+        (there.added, there.unmeasured),
+        (here.added, here.unmeasured)
+    );
+    assert!(here.added >= 2 && here.unmeasured < here.added, "{here:?}");
+    // Every row bit for bit (the CSV writes floats with round-trip digits).
+    assert_eq!(read(&tmp, "remote.csv"), read(&tmp, "local.csv"));
     let _ = std::fs::remove_dir_all(&tmp);
 }
 

@@ -18,9 +18,7 @@ use env_core::analysis::{
 use env_core::body::Leg;
 use env_core::optimize::reproduce::{reproduce, Budget, ReproduceOptions, Summary};
 use env_core::optimize::run::{run, RunSummary};
-use env_core::optimize::study::{
-    measure, paper_table, splice_table_into, study, StudyOptions, StudySummary,
-};
+use env_core::optimize::study::{measure, paper_table, splice_table_into, LocalMeasurer};
 use env_core::optimize::OptimizeError;
 use env_core::sim::{StepDownAt, Terrain};
 use env_core::{GaitSummary, Model, ModelError, Walker};
@@ -29,6 +27,7 @@ use vpp_cli::figures::{draw_figures, draw_run_plot, FigureArgs};
 use vpp_cli::integrator::IntegratorArgs;
 use vpp_cli::optimize::{print_run, with_threads, OptimizeArgs, RunArgs};
 use vpp_cli::progress::Reporter;
+use vpp_cli::study::{archive_study, print_study, ArchiveStudyArgs};
 
 #[derive(Parser)]
 #[command(
@@ -183,29 +182,6 @@ struct ReproduceArgs {
 }
 
 #[derive(clap::Args)]
-struct ArchiveStudyArgs {
-    /// Run directories (each with checkpoint.json and archive.jsonl, as `vpp optimize` writes).
-    #[arg(required = true)]
-    dirs: Vec<PathBuf>,
-    /// The CSV to write or extend (gaits already in it are skipped).
-    #[arg(long)]
-    out: PathBuf,
-    /// Largest step-down tried per gait (m), in steps of 1 cm; the paper's protocol stops at
-    /// the first failure.
-    #[arg(long, default_value_t = StepDownOptions::default().max_height)]
-    max_stepdown: f64,
-    /// Study at most this many new gaits now (the rest on a rerun).
-    #[arg(long)]
-    limit: Option<usize>,
-    /// Worker threads (default: all cores). The CSV does not depend on it.
-    #[arg(long)]
-    threads: Option<usize>,
-    /// No progress on stderr.
-    #[arg(long)]
-    quiet: bool,
-}
-
-#[derive(clap::Args)]
 struct PaperTableArgs {
     /// NAME=FILE, one per row in order (NAME default, ip, non_ip or cf gets the paper's values
     /// beside it); FILE `gh2010` is the default model.
@@ -258,32 +234,6 @@ fn paper_table_command(args: &PaperTableArgs) -> Result<String, OptimizeError> {
         splice_table_into(path, &table)?;
     }
     Ok(table)
-}
-
-fn archive_study(args: &ArchiveStudyArgs) -> Result<StudySummary, OptimizeError> {
-    let options = StudyOptions {
-        stepdown: StepDownOptions {
-            max_height: args.max_stepdown,
-            ..Default::default()
-        },
-        limit: args.limit,
-    };
-    let progress = Reporter::new("archive-study", args.quiet);
-    let summary = with_threads(args.threads, || {
-        study(&args.dirs, &args.out, &options, &progress)
-    });
-    progress.finish();
-    summary
-}
-
-fn print_study(s: &StudySummary) {
-    println!("gaits           {}", s.gaits);
-    println!("in the CSV      {} ({} added now)", s.done, s.added);
-    println!(
-        "unmeasured      {} of those added (metrics failed on the re-walk: NaN row)",
-        s.unmeasured
-    );
-    println!("wall time       {:.1} s", s.wall_seconds);
 }
 
 /// `vpp evaluate --json`: the `simulate` summary, the headline metrics, and all metrics.
@@ -617,7 +567,9 @@ fn main() -> ExitCode {
             }
             code
         }
-        Command::ArchiveStudy(args) => report(archive_study(&args), false, print_study),
+        Command::ArchiveStudy(args) => {
+            report(archive_study(&args, &mut LocalMeasurer), false, print_study)
+        }
         Command::PaperTable(args) => report(paper_table_command(&args), false, |t: &String| {
             print!("{t}")
         }),

@@ -39,17 +39,25 @@ use crate::{Model, SimOptions};
 /// The CSV header (one source of truth for writer, reader and docs/metrics.md §6).
 pub const STUDY_HEADER: &str = "hash,run,generation,index,r2,r2_lsq,collision_fraction,collision_fraction_uniform,max_stepdown_m,first_failure_m,speed_mps,step_length_m,cot_mech,mos_range_m";
 
-/// One gait of the study.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StudyRow {
-    /// [`model_hash`] of the gait's full model.
-    pub hash: String,
-    /// The run directory's name.
-    pub run: String,
-    /// Generation of the candidate in its run.
-    pub generation: usize,
-    /// Its index in the generation.
-    pub index: usize,
+/// Names of the measured columns of a study row, in [`STUDY_HEADER`] order after the four
+/// identity columns (`hash`, `run`, `generation`, `index`): the columns of [`GaitMeasures::row`]
+/// and of the `measures` table of the bridge's `MeasureReply`.
+pub const MEASURE_NAMES: [&str; 10] = [
+    "r2",
+    "r2_lsq",
+    "collision_fraction",
+    "collision_fraction_uniform",
+    "max_stepdown_m",
+    "first_failure_m",
+    "speed_mps",
+    "step_length_m",
+    "cot_mech",
+    "mos_range_m",
+];
+
+/// What the study measures of one gait: its flat walk and its step-down to the first failure.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GaitMeasures {
     /// R² of the run's estimator (re-measured; equal to the archived value).
     pub r2: f64,
     /// Least-squares R² (estimator B).
@@ -72,45 +80,125 @@ pub struct StudyRow {
     pub mos_range_m: f64,
 }
 
-impl StudyRow {
-    /// The row of a gait whose re-walk could not be analysed: its identity, NaN elsewhere.
-    fn unmeasured(g: &Gait) -> Self {
-        Self {
-            hash: g.hash.clone(),
-            run: g.run.clone(),
-            generation: g.record.generation,
-            index: g.record.index,
-            r2: f64::NAN,
-            r2_lsq: f64::NAN,
-            collision_fraction: f64::NAN,
-            collision_fraction_uniform: f64::NAN,
-            max_stepdown_m: f64::NAN,
-            first_failure_m: None,
-            speed_mps: f64::NAN,
-            step_length_m: f64::NAN,
-            cot_mech: f64::NAN,
-            mos_range_m: f64::NAN,
-        }
+impl GaitMeasures {
+    /// The measures of a gait whose re-walk could not be analysed (see the module doc): NaN
+    /// everywhere, no first failure.
+    pub const UNMEASURED: GaitMeasures = GaitMeasures {
+        r2: f64::NAN,
+        r2_lsq: f64::NAN,
+        collision_fraction: f64::NAN,
+        collision_fraction_uniform: f64::NAN,
+        max_stepdown_m: f64::NAN,
+        first_failure_m: None,
+        speed_mps: f64::NAN,
+        step_length_m: f64::NAN,
+        cot_mech: f64::NAN,
+        mos_range_m: f64::NAN,
+    };
+
+    /// Whether the re-walk was analysed (an [`GaitMeasures::UNMEASURED`] row has NaN R²).
+    pub fn is_measured(&self) -> bool {
+        !self.r2.is_nan()
     }
 
-    fn csv(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            self.hash,
-            self.run,
-            self.generation,
-            self.index,
+    /// The columns of [`MEASURE_NAMES`]; `first_failure_m` is NaN when there is none.
+    pub fn row(&self) -> [f64; MEASURE_NAMES.len()] {
+        [
             self.r2,
             self.r2_lsq,
             self.collision_fraction,
             self.collision_fraction_uniform,
             self.max_stepdown_m,
-            self.first_failure_m
-                .map_or(String::new(), |v| v.to_string()),
+            self.first_failure_m.unwrap_or(f64::NAN),
             self.speed_mps,
             self.step_length_m,
             self.cot_mech,
-            self.mos_range_m
+            self.mos_range_m,
+        ]
+    }
+
+    /// The measures of a [`GaitMeasures::row`] (bit for bit).
+    ///
+    /// # Errors
+    /// A row that does not have one value per [`MEASURE_NAMES`] column.
+    pub fn from_row(row: &[f64]) -> Result<Self, String> {
+        let r: [f64; MEASURE_NAMES.len()] = row.try_into().map_err(|_| {
+            format!(
+                "a measures row has {} values, not {} ({})",
+                row.len(),
+                MEASURE_NAMES.len(),
+                MEASURE_NAMES.join(", ")
+            )
+        })?;
+        Ok(Self {
+            r2: r[0],
+            r2_lsq: r[1],
+            collision_fraction: r[2],
+            collision_fraction_uniform: r[3],
+            max_stepdown_m: r[4],
+            first_failure_m: (!r[5].is_nan()).then_some(r[5]),
+            speed_mps: r[6],
+            step_length_m: r[7],
+            cot_mech: r[8],
+            mos_range_m: r[9],
+        })
+    }
+
+    fn of(m: &Measured) -> Self {
+        Self {
+            r2: m.metrics.r2,
+            r2_lsq: m.metrics.r2_lsq,
+            collision_fraction: m.metrics.collision_fraction,
+            collision_fraction_uniform: m.collision_fraction_uniform,
+            max_stepdown_m: m.stepdown.max_recovered_m,
+            first_failure_m: m.stepdown.first_failure_m,
+            speed_mps: m.metrics.speed_mps,
+            step_length_m: m.metrics.step_length_m,
+            cot_mech: m.metrics.cot_mech,
+            mos_range_m: m.metrics.mos_range_m,
+        }
+    }
+}
+
+/// One gait of the study: which archived candidate, and its measures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudyRow {
+    /// [`model_hash`] of the gait's full model.
+    pub hash: String,
+    /// The run directory's name.
+    pub run: String,
+    /// Generation of the candidate in its run.
+    pub generation: usize,
+    /// Its index in the generation.
+    pub index: usize,
+    /// What was measured ([`GaitMeasures::UNMEASURED`] when the re-walk could not be analysed).
+    #[serde(flatten)]
+    pub measures: GaitMeasures,
+}
+
+impl StudyRow {
+    fn csv(&self) -> String {
+        let first_failure = self
+            .measures
+            .first_failure_m
+            .map_or(String::new(), |v| v.to_string());
+        let columns: Vec<String> = self
+            .measures
+            .row()
+            .iter()
+            .zip(MEASURE_NAMES)
+            .map(|(v, name)| match name {
+                "first_failure_m" => first_failure.clone(),
+                _ => v.to_string(),
+            })
+            .collect();
+        format!(
+            "{},{},{},{},{}\n",
+            self.hash,
+            self.run,
+            self.generation,
+            self.index,
+            columns.join(",")
         )
     }
 }
@@ -243,35 +331,77 @@ pub fn measure(
     })
 }
 
-/// Walks one archived gait again ([`measure`] with its run's settings); a gait whose metrics
-/// fail gets the row of [`StudyRow::unmeasured`] (see the module doc), other errors stop.
-fn study_gait(g: &Gait, options: &StudyOptions) -> Result<StudyRow, OptimizeError> {
-    let c = &g.config;
-    let Measured {
-        metrics: m,
-        collision_fraction_uniform,
-        stepdown: sd,
-    } = match measure(&g.model, &c.sim, &c.objective, &options.stepdown) {
-        Ok(measured) => measured,
-        Err(OptimizeError::Evaluation(_)) => return Ok(StudyRow::unmeasured(g)),
-        Err(e) => return Err(e),
-    };
-    Ok(StudyRow {
-        hash: g.hash.clone(),
-        run: g.run.clone(),
-        generation: g.record.generation,
-        index: g.record.index,
-        r2: m.r2,
-        r2_lsq: m.r2_lsq,
-        collision_fraction: m.collision_fraction,
-        collision_fraction_uniform,
-        max_stepdown_m: sd.max_recovered_m,
-        first_failure_m: sd.first_failure_m,
-        speed_mps: m.speed_mps,
-        step_length_m: m.step_length_m,
-        cot_mech: m.cot_mech,
-        mos_range_m: m.mos_range_m,
-    })
+/// [`measure`] as the study records it: the gait's [`GaitMeasures`], or
+/// [`GaitMeasures::UNMEASURED`] when the metrics of its re-walk cannot be computed (see the
+/// module doc); other errors (a simulation error) are errors. A server walking a study's share
+/// calls this too, so a remote row is the local row bit for bit.
+///
+/// # Errors
+/// Simulation errors and invalid options.
+pub fn measure_gait(
+    model: &Model,
+    sim: &SimOptions,
+    objective: &ObjectiveOptions,
+    stepdown: &StepDownOptions,
+) -> Result<GaitMeasures, OptimizeError> {
+    match measure(model, sim, objective, stepdown) {
+        Ok(measured) => Ok(GaitMeasures::of(&measured)),
+        Err(OptimizeError::Evaluation(_)) => Ok(GaitMeasures::UNMEASURED),
+        Err(e) => Err(e),
+    }
+}
+
+/// Gaits of one run to measure with the run's settings. The models differ from `base` in
+/// their reflex parameters only (archived candidates are `base` with a reflex vector), so a
+/// remote measurer can send `base` once and a reflex vector per gait.
+#[derive(Debug, Clone, Copy)]
+pub struct StudyBatch<'a> {
+    /// The run's base model.
+    pub base: &'a Model,
+    /// The gaits' full models, in study order.
+    pub models: &'a [&'a Model],
+    /// The run's simulation options.
+    pub sim: &'a SimOptions,
+    /// The run's objective (walk length and analysis).
+    pub objective: &'a ObjectiveOptions,
+    /// The study's step-down protocol.
+    pub stepdown: &'a StepDownOptions,
+}
+
+/// Who walks the study's gaits: [`LocalMeasurer`] on this process's rayon pool, or the bridge's
+/// remote measurer over `vpp-bridge serve` processes. Either gives the same rows (every walk is
+/// deterministic), so only the wall time depends on the choice.
+pub trait GaitMeasurer {
+    /// Gaits handed over at once: enough to keep every worker busy, few enough that an
+    /// interrupted study loses little.
+    fn batch_size(&self) -> usize;
+
+    /// [`measure_gait`] of each model of `batch`, in order.
+    ///
+    /// # Errors
+    /// A simulation error of any gait, or (remote) no worker left to walk the batch.
+    fn measure(&mut self, batch: &StudyBatch<'_>) -> Result<Vec<GaitMeasures>, OptimizeError>;
+}
+
+/// Measures on the current rayon pool, two gaits per thread at a time.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LocalMeasurer;
+
+impl GaitMeasurer for LocalMeasurer {
+    fn batch_size(&self) -> usize {
+        2 * rayon::current_num_threads().max(1)
+    }
+
+    fn measure(&mut self, batch: &StudyBatch<'_>) -> Result<Vec<GaitMeasures>, OptimizeError> {
+        batch
+            .models
+            .par_iter()
+            .map(|m| {
+                measure_gait(m, batch.sim, batch.objective, batch.stepdown)
+                    .map_err(|e| OptimizeError::Evaluation(format!("gait {}: {e}", model_hash(m))))
+            })
+            .collect()
+    }
 }
 
 /// The paper's values for one row of its table (**\[paper\]**; `None` where it gives none).
@@ -399,17 +529,33 @@ pub fn splice_table(text: &str, table: &str) -> Result<String, OptimizeError> {
 }
 
 /// Studies every archived gait of `dirs` not yet in the CSV at `csv` and appends their rows
-/// (see the module doc). `progress` sees one phase, "archived gaits", counting the gaits still
-/// to do.
+/// (see the module doc), walking them on the current rayon pool ([`study_with`] and
+/// [`LocalMeasurer`]).
 ///
 /// # Errors
-/// Unreadable run directories or CSV, invalid step-down options, simulation errors (naming the
-/// gait). A gait whose metrics cannot be computed again is not an error: its row is NaN.
+/// As [`study_with`].
 pub fn study(
     dirs: &[PathBuf],
     csv: &Path,
     options: &StudyOptions,
     progress: &dyn Progress,
+) -> Result<StudySummary, OptimizeError> {
+    study_with(dirs, csv, options, progress, &mut LocalMeasurer)
+}
+
+/// [`study`] with the gaits walked by `measurer`. `progress` sees one phase, "archived gaits",
+/// counting the gaits still to do, advanced as each batch is written.
+///
+/// # Errors
+/// Unreadable run directories or CSV, invalid step-down options, simulation errors (naming the
+/// gait), a measurer that cannot walk a batch. A gait whose metrics cannot be computed again is
+/// not an error: its row is NaN.
+pub fn study_with(
+    dirs: &[PathBuf],
+    csv: &Path,
+    options: &StudyOptions,
+    progress: &dyn Progress,
+    measurer: &mut dyn GaitMeasurer,
 ) -> Result<StudySummary, OptimizeError> {
     let started = std::time::Instant::now();
     options.stepdown.heights()?;
@@ -434,26 +580,46 @@ pub fn study(
         write(&format!("{STUDY_HEADER}\n"))?;
     }
     progress.phase("archived gaits", todo.len() as u64);
-    let batch = 2 * rayon::current_num_threads().max(1);
+    let batch_size = measurer.batch_size().max(1);
     let (mut added, mut unmeasured) = (0, 0);
-    for chunk in todo.chunks(batch) {
-        let rows = chunk
-            .par_iter()
-            .map(|g| {
-                let row = study_gait(g, options).map_err(|e| {
-                    OptimizeError::Evaluation(format!(
-                        "gait {} ({} generation {} index {}): {e}",
-                        g.hash, g.run, g.record.generation, g.record.index
-                    ))
-                });
-                progress.advance(1);
-                row
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let text: String = rows.iter().map(StudyRow::csv).collect();
-        write(&text)?;
-        added += rows.len();
-        unmeasured += rows.iter().filter(|r| r.r2.is_nan()).count();
+    // Batches never mix runs: a batch walks with one run's settings.
+    for run in todo.chunk_by(|a, b| a.run == b.run) {
+        let config = &run[0].config;
+        for chunk in run.chunks(batch_size) {
+            let models: Vec<&Model> = chunk.iter().map(|g| &g.model).collect();
+            let measures = measurer.measure(&StudyBatch {
+                base: &config.base,
+                models: &models,
+                sim: &config.sim,
+                objective: &config.objective,
+                stepdown: &options.stepdown,
+            })?;
+            if measures.len() != chunk.len() {
+                return Err(OptimizeError::Evaluation(format!(
+                    "the measurer returned {} rows for {} gaits",
+                    measures.len(),
+                    chunk.len()
+                )));
+            }
+            unmeasured += measures.iter().filter(|m| !m.is_measured()).count();
+            let text: String = chunk
+                .iter()
+                .zip(measures)
+                .map(|(g, measures)| {
+                    StudyRow {
+                        hash: g.hash.clone(),
+                        run: g.run.clone(),
+                        generation: g.record.generation,
+                        index: g.record.index,
+                        measures,
+                    }
+                    .csv()
+                })
+                .collect();
+            write(&text)?;
+            added += chunk.len();
+            progress.advance(chunk.len() as u64);
+        }
     }
     Ok(StudySummary {
         gaits: gaits.len(),
@@ -478,6 +644,35 @@ mod tests {
         );
         assert_eq!(splice_table(&got, "| new |\n").unwrap(), got);
         assert!(splice_table("no markers", "x").is_err());
+    }
+
+    #[test]
+    fn the_header_ends_with_the_measure_names_and_rows_round_trip_bit_for_bit() {
+        assert_eq!(
+            STUDY_HEADER,
+            format!("hash,run,generation,index,{}", MEASURE_NAMES.join(","))
+        );
+        let m = GaitMeasures {
+            r2: -0.1,
+            r2_lsq: 0.3,
+            collision_fraction: 0.4,
+            collision_fraction_uniform: 0.5,
+            max_stepdown_m: 0.02,
+            first_failure_m: Some(0.03),
+            speed_mps: 1.2,
+            step_length_m: 0.7,
+            cot_mech: 0.08,
+            mos_range_m: 1e-3,
+        };
+        assert_eq!(GaitMeasures::from_row(&m.row()).unwrap(), m);
+        let none = GaitMeasures {
+            first_failure_m: None,
+            ..m
+        };
+        assert_eq!(GaitMeasures::from_row(&none.row()).unwrap(), none);
+        let unmeasured = GaitMeasures::from_row(&GaitMeasures::UNMEASURED.row()).unwrap();
+        assert!(!unmeasured.is_measured() && unmeasured.first_failure_m.is_none());
+        assert!(GaitMeasures::from_row(&m.row()[..9]).is_err());
     }
 
     #[test]

@@ -30,7 +30,7 @@ MAX_NDIM = 4
 KIND = {
     "InfoRequest": 1, "InfoReply": 2, "ResetRequest": 3, "ResetReply": 4, "StepRequest": 5,
     "StepReply": 6, "EvalRequest": 7, "EvalReply": 8, "Chunk": 9, "Episode": 10, "Ack": 11,
-    "Error": 127,
+    "MeasureRequest": 12, "MeasureReply": 13, "Error": 127,
 }
 KIND_NAME = {v: k for k, v in KIND.items()}
 ERROR_CODE = {1: "malformed", 2: "version", 3: "wrong_kind", 4: "bad_request", 5: "env",

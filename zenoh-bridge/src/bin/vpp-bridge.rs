@@ -1,6 +1,8 @@
 //! `vpp-bridge serve`: serve VppWalker environments and reflex evaluation over Zenoh.
 //! `vpp-bridge optimize`: `vpp optimize` with each generation walked by the `eval` of the
 //! servers (same options, same output directory).
+//! `vpp-bridge archive-study`: `vpp archive-study` with the archived gaits walked by the
+//! servers (same options, same CSV).
 //!
 //! Typical usage (loopback only, multicast and gossip scouting off unless a config file says
 //! otherwise):
@@ -10,6 +12,7 @@
 //! vpp-bridge serve --envs 16 --action-mode reflex --namespace lab --config zenoh.json5
 //! vpp-bridge optimize --task max_r2 --out runs/ip --connect tcp/127.0.0.1:7447 \
 //!     --connect tcp/127.0.0.1:7448 --expect 2
+//! vpp-bridge archive-study runs/ip runs/non_ip --out study.csv --connect tcp/127.0.0.1:7447
 //! vpp-bridge router --listen tcp/127.0.0.1:7447
 //! ```
 
@@ -21,6 +24,7 @@ use std::time::Duration;
 use clap::{Parser, Subcommand};
 use env_core::env::{ActionMode, EnvSpec};
 use env_core::optimize::run::{run_with, RunSummary};
+use env_core::optimize::study::StudySummary;
 use vpp_bridge::config::SessionOptions;
 use vpp_bridge::farm::{RemoteEvaluator, Servers};
 use vpp_bridge::server::{serve, ServerOptions};
@@ -28,6 +32,7 @@ use vpp_bridge::BridgeError;
 use vpp_cli::figures::draw_run_plot;
 use vpp_cli::optimize::{print_run, with_threads, OptimizeArgs};
 use vpp_cli::progress::Reporter;
+use vpp_cli::study::{archive_study, print_study, ArchiveStudyArgs};
 use zenoh::{Session, Wait};
 
 #[derive(Parser)]
@@ -49,6 +54,10 @@ enum Command {
     /// of the servers of a namespace (same options and output directory; the run is
     /// bit-identical to a local one with the same seed).
     Optimize(Box<OptimizeRemoteArgs>),
+    /// `vpp archive-study` with the archived gaits walked by the servers of a namespace
+    /// (`MeasureRequest` on their `eval` queryables; the CSV is the same file as a local
+    /// study's).
+    ArchiveStudy(Box<ArchiveStudyRemoteArgs>),
     /// A Zenoh router and nothing else: servers and learners on other hosts meet through it
     /// (`--listen`, default tcp/127.0.0.1:7447; TLS and access control from --config). Runs
     /// until killed.
@@ -116,14 +125,29 @@ impl NetArgs {
 struct OptimizeRemoteArgs {
     #[command(flatten)]
     run: OptimizeArgs,
+    #[command(flatten)]
+    farm: FarmArgs,
+}
+
+#[derive(Parser)]
+struct ArchiveStudyRemoteArgs {
+    #[command(flatten)]
+    study: ArchiveStudyArgs,
+    #[command(flatten)]
+    farm: FarmArgs,
+}
+
+/// Which servers walk the work of `optimize` and `archive-study`, and how to reach them.
+#[derive(clap::Args)]
+struct FarmArgs {
     /// Namespace of the servers: keys are vpp/<namespace>/<name>/eval.
     #[arg(long, default_value = "default")]
     namespace: String,
     /// Comma-separated server names (default: every server alive in the namespace, found by
-    /// liveliness at each generation).
+    /// liveliness at each generation or batch).
     #[arg(long, value_delimiter = ',')]
     servers: Option<Vec<String>>,
-    /// Servers to wait for before the first generation (without --servers).
+    /// Servers to wait for before the first generation or batch (without --servers).
     #[arg(long, default_value_t = 1)]
     expect: usize,
     /// Client name on the servers (default: this Zenoh session's id). With access control:
@@ -131,12 +155,40 @@ struct OptimizeRemoteArgs {
     /// vpp/<namespace>/<server>/client/<client>/...).
     #[arg(long)]
     client: Option<String>,
-    /// Seconds a server may take for its share of a generation before it counts as lost
-    /// (its share then goes to the others).
+    /// Seconds a server may take for its share of a generation or batch before it counts as
+    /// lost (its share then goes to the others).
     #[arg(long, default_value_t = 600.0)]
     timeout: f64,
     #[command(flatten)]
     net: NetArgs,
+}
+
+impl FarmArgs {
+    /// The session and the evaluator over its servers (`verbose`: a line per lost share).
+    fn evaluator(&self, verbose: bool) -> Result<(Session, RemoteEvaluator), BridgeError> {
+        if !(self.timeout.is_finite() && self.timeout > 0.0) {
+            return Err(BridgeError::Config(format!(
+                "--timeout {} must be a positive number of seconds",
+                self.timeout
+            )));
+        }
+        let session = self.net.open(true)?;
+        let servers = match &self.servers {
+            Some(names) => Servers::Named(names.clone()),
+            None => Servers::Discover {
+                expect: self.expect.max(1),
+            },
+        };
+        let mut evaluator = RemoteEvaluator::new(
+            &session,
+            &self.namespace,
+            servers,
+            Duration::from_secs_f64(self.timeout),
+        );
+        evaluator.verbose = verbose;
+        evaluator.client = self.client.clone();
+        Ok((session, evaluator))
+    }
 }
 
 #[derive(Parser)]
@@ -228,27 +280,7 @@ fn run(args: ServeArgs) -> Result<(), BridgeError> {
 
 fn optimize(args: OptimizeRemoteArgs) -> Result<RunSummary, BridgeError> {
     let config = args.run.config()?;
-    if !(args.timeout.is_finite() && args.timeout > 0.0) {
-        return Err(BridgeError::Config(format!(
-            "--timeout {} must be a positive number of seconds",
-            args.timeout
-        )));
-    }
-    let session = args.net.open(true)?;
-    let servers = match args.servers {
-        Some(names) => Servers::Named(names),
-        None => Servers::Discover {
-            expect: args.expect.max(1),
-        },
-    };
-    let mut evaluator = RemoteEvaluator::new(
-        &session,
-        &args.namespace,
-        servers,
-        Duration::from_secs_f64(args.timeout),
-    );
-    evaluator.verbose = !args.run.common.quiet;
-    evaluator.client = args.client;
+    let (session, mut evaluator) = args.farm.evaluator(!args.run.common.quiet)?;
     let task = config.objective.task.name();
     let progress = Reporter::new(task, args.run.common.quiet);
     progress.start_run(&format!("{task} generations"), config.generations as u64, 0);
@@ -258,6 +290,13 @@ fn optimize(args: OptimizeRemoteArgs) -> Result<RunSummary, BridgeError> {
     });
     progress.finish();
     let summary = summary?;
+    let _ = session.close().wait();
+    Ok(summary)
+}
+
+fn archive_study_remote(args: ArchiveStudyRemoteArgs) -> Result<StudySummary, BridgeError> {
+    let (session, mut evaluator) = args.farm.evaluator(!args.study.quiet)?;
+    let summary = archive_study(&args.study, &mut evaluator)?;
     let _ = session.close().wait();
     Ok(summary)
 }
@@ -278,6 +317,7 @@ fn main() -> ExitCode {
                 draw_run_plot(&figures, &out, quiet);
             })
         }
+        Command::ArchiveStudy(args) => archive_study_remote(*args).map(|s| print_study(&s)),
         Command::Router(args) => router(args),
     };
     match result {
