@@ -237,6 +237,15 @@ def test_bridge_help_and_bad_flag(vpp_bridge: Path) -> None:
     assert done.returncode == 2 and "unexpected argument" in done.stderr
 
 
+def test_bridge_archive_study_rejects_a_bad_timeout_before_connecting(vpp_bridge: Path, tmp_path: Path) -> None:
+    assert "archive-study" in run([vpp_bridge, "--help"]).stdout
+    out = tmp_path / "study.csv"
+    done = run([vpp_bridge, "archive-study", str(tmp_path), "--out", str(out), "--timeout", "0"], check=False,
+               timeout=60)
+    assert done.returncode == 1 and "--timeout 0 must be a positive number" in done.stderr, done.stderr
+    assert "panicked" not in done.stderr and not out.exists()
+
+
 def run_in_terminal(argv: list[str], timeout: float = 120) -> str:
     """Runs a command with stderr and stdout on a pseudo-terminal; returns what it wrote."""
     import os
