@@ -66,6 +66,16 @@ fn serve_with(namespace: &str, name: &str, port: u16, envs: usize, extra: &[&str
     Serve(child)
 }
 
+/// Two one-walker servers `s0` and `s1` of `namespace` on free ports (killed when dropped).
+fn two_servers(namespace: &str) -> ([u16; 2], [Serve; 2]) {
+    let ports = free_ports::<2>();
+    let servers = [
+        serve(namespace, "s0", ports[0], 1),
+        serve(namespace, "s1", ports[1], 1),
+    ];
+    (ports, servers)
+}
+
 /// A client peer that listens nowhere and connects to the servers' ports.
 fn client(ports: &[u16]) -> Session {
     open_client(ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect())
@@ -111,11 +121,7 @@ fn checkpoint_without_wall(dir: &Path) -> serde_json::Value {
 
 #[test]
 fn a_run_farmed_out_to_two_servers_writes_the_files_of_a_local_run() {
-    let ports = free_ports::<2>();
-    let (_a, _b) = (
-        serve("farm", "s0", ports[0], 1),
-        serve("farm", "s1", ports[1], 1),
-    );
+    let (ports, _servers) = two_servers("farm");
     let tmp = std::env::temp_dir().join(format!("vpp-farm-{}", std::process::id()));
     let (local, remote) = (tmp.join("local"), tmp.join("remote"));
     let _ = std::fs::remove_dir_all(&tmp);
@@ -160,11 +166,7 @@ fn an_archive_study_farmed_out_to_two_servers_writes_the_csv_of_a_local_study() 
     use env_core::optimize::study::{study, study_with, StudyOptions};
     use env_core::progress::Silent;
 
-    let ports = free_ports::<2>();
-    let (_a, _b) = (
-        serve("study", "s0", ports[0], 1),
-        serve("study", "s1", ports[1], 1),
-    );
+    let (ports, _servers) = two_servers("study");
     let tmp = std::env::temp_dir().join(format!("vpp-farm-study-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     let dir = tmp.join("run");
