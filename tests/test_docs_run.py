@@ -111,6 +111,8 @@ for _cmd, _extra in {
     f"{_SERVE} --name s1 --listen tcp/127.0.0.1:7448 &": {},
     f"{_OPTIMIZE} --task max_r2 --generations 100 --out runs/ip --connect {_LOCAL} "
     "--connect tcp/127.0.0.1:7448 --expect 2": _SHORT_OPTIMIZE,
+    f"target/release/vpp-bridge archive-study runs/ip --out runs/ip_study.csv --connect {_LOCAL} "
+    "--connect tcp/127.0.0.1:7448 --expect 2": {"--max-stepdown": "0.01", "--quiet": None},
     f"bash {_EX}/make-test-certs.sh certs": {},
     f"{_SERVE} --config {_EX}/mtls-server.json5 --listen tls/127.0.0.1:7447 --name s0 &": {},
     f"{_OPTIMIZE} --config {_EX}/mtls-client.json5 --connect tls/127.0.0.1:7447 --task max_r2 "
