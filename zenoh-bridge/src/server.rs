@@ -613,10 +613,20 @@ fn respond(
 }
 
 fn expect(msg: &Message, kind: Kind) -> Result<(), Failure> {
-    if msg.kind != kind {
+    expect_one_of(msg, &[kind])
+}
+
+/// [`expect`] for a key that takes several kinds.
+fn expect_one_of(msg: &Message, kinds: &[Kind]) -> Result<(), Failure> {
+    if !kinds.contains(&msg.kind) {
+        let takes: Vec<String> = kinds.iter().map(|k| format!("{k:?}")).collect();
         return Err(Failure(
             ErrorCode::WrongKind,
-            format!("got a {:?} message, this key takes {kind:?}", msg.kind),
+            format!(
+                "got a {:?} message, this key takes {}",
+                msg.kind,
+                takes.join(" or ")
+            ),
         ));
     }
     Ok(())
@@ -1083,9 +1093,7 @@ fn admit_eval(shared: &Shared, query: &Query) -> Option<EvalJob> {
     let key = query.key_expr().as_str();
     let admitted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let client = client_of(shared, key)?;
-        if !matches!(msg.kind, Kind::EvalRequest | Kind::MeasureRequest) {
-            expect(&msg, Kind::EvalRequest)?;
-        }
+        expect_one_of(&msg, &[Kind::EvalRequest, Kind::MeasureRequest])?;
         let (k, params) = msg.f64_rows("params", ReflexParams::COUNT as u32)?;
         if k > eval::MAX_CANDIDATES {
             return Err(Failure(

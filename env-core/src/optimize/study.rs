@@ -178,27 +178,23 @@ pub struct StudyRow {
 
 impl StudyRow {
     fn csv(&self) -> String {
-        let first_failure = self
-            .measures
-            .first_failure_m
-            .map_or(String::new(), |v| v.to_string());
-        let columns: Vec<String> = self
-            .measures
-            .row()
-            .iter()
-            .zip(MEASURE_NAMES)
-            .map(|(v, name)| match name {
-                "first_failure_m" => first_failure.clone(),
-                _ => v.to_string(),
-            })
-            .collect();
+        let m = &self.measures;
         format!(
-            "{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             self.hash,
             self.run,
             self.generation,
             self.index,
-            columns.join(",")
+            m.r2,
+            m.r2_lsq,
+            m.collision_fraction,
+            m.collision_fraction_uniform,
+            m.max_stepdown_m,
+            m.first_failure_m.map_or(String::new(), |v| v.to_string()),
+            m.speed_mps,
+            m.step_length_m,
+            m.cot_mech,
+            m.mos_range_m
         )
     }
 }
@@ -587,13 +583,21 @@ pub fn study_with(
         let config = &run[0].config;
         for chunk in run.chunks(batch_size) {
             let models: Vec<&Model> = chunk.iter().map(|g| &g.model).collect();
-            let measures = measurer.measure(&StudyBatch {
-                base: &config.base,
-                models: &models,
-                sim: &config.sim,
-                objective: &config.objective,
-                stepdown: &options.stepdown,
-            })?;
+            let measures = measurer
+                .measure(&StudyBatch {
+                    base: &config.base,
+                    models: &models,
+                    sim: &config.sim,
+                    objective: &config.objective,
+                    stepdown: &options.stepdown,
+                })
+                .map_err(|e| {
+                    let (first, last) = (&chunk[0].record, &chunk[chunk.len() - 1].record);
+                    OptimizeError::Evaluation(format!(
+                    "run {}, the gaits from generation {} index {} to generation {} index {}: {e}",
+                    chunk[0].run, first.generation, first.index, last.generation, last.index
+                ))
+                })?;
             if measures.len() != chunk.len() {
                 return Err(OptimizeError::Evaluation(format!(
                     "the measurer returned {} rows for {} gaits",
