@@ -148,16 +148,16 @@ pub fn schemes() -> Vec<(&'static str, SimOptions)> {
     vec![
         ("fine", SimOptions::fine()),
         ("default", SimOptions::default()),
-        // The previous default (500 µs / 10 / 3), measured side by side: what the 1 ms macro
-        // step buys, and what it costs in fidelity.
+        // The previous default (every macro step on 20 contact substeps), measured side by
+        // side: what the quiet steps buy, and what they cost in fidelity.
         (
-            "macro-step-500us",
+            "no-quiet-steps",
             SimOptions {
                 scheme: Scheme::Multirate {
-                    substeps: 10,
-                    muscle_substeps: 3,
+                    substeps: 20,
+                    muscle_substeps: 8,
+                    quiet_substeps: None,
                 },
-                step: 500e-6,
                 ..SimOptions::default()
             },
         ),
@@ -172,9 +172,16 @@ fn describe(o: &SimOptions) -> String {
         Scheme::Multirate {
             substeps,
             muscle_substeps,
-        } => format!(
-            "multirate, {us:.0} µs macro / {substeps} contact, {muscle_substeps} muscle substeps"
-        ),
+            quiet_substeps,
+        } => {
+            let quiet = quiet_substeps
+                .filter(|q| *q != substeps)
+                .map_or(String::new(), |q| format!(" ({q} when quiet)"));
+            format!(
+                "multirate, {us:.0} µs macro / {substeps} contact{quiet}, {muscle_substeps} \
+                 muscle substeps"
+            )
+        }
     }
 }
 

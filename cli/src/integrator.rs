@@ -19,7 +19,7 @@ pub enum SchemeArg {
 /// Integration options shared by every command that simulates.
 #[derive(clap::Args, Debug)]
 pub struct IntegratorArgs {
-    /// Integration scheme (default: multirate, 1 ms / 20 contact / 8 muscle substeps, `SimOptions::default()`).
+    /// Integration scheme (default: multirate, 1 ms / 20 contact (5 in a quiet step) / 8 muscle substeps, `SimOptions::default()`).
     #[arg(long, value_enum)]
     pub scheme: Option<SchemeArg>,
     /// Integration (macro) step (s); the scheme's default if absent.
@@ -31,6 +31,11 @@ pub struct IntegratorArgs {
     /// Muscle substeps per step of the multirate scheme (default 1).
     #[arg(long)]
     pub muscle_substeps: Option<u32>,
+    /// Contact substeps of a quiet step of the multirate scheme (every active contact point
+    /// sticking and loaded; default 5, 20 elsewhere); the value of `--substeps` turns the
+    /// distinction off.
+    #[arg(long)]
+    pub quiet_substeps: Option<u32>,
 }
 
 impl IntegratorArgs {
@@ -48,11 +53,13 @@ impl IntegratorArgs {
         if let Scheme::Multirate {
             substeps,
             muscle_substeps,
+            quiet_substeps,
         } = options.scheme
         {
             options.scheme = Scheme::Multirate {
                 substeps: self.substeps.unwrap_or(substeps),
                 muscle_substeps: self.muscle_substeps.unwrap_or(muscle_substeps),
+                quiet_substeps: self.quiet_substeps.or(quiet_substeps),
             };
         }
         options

@@ -40,6 +40,7 @@ fn main() {
         Scheme::Multirate {
             substeps,
             muscle_substeps: 1,
+            quiet_substeps: None,
         }
     };
     let b = run(SimOptions {

@@ -21,7 +21,10 @@ fn walk(options: SimOptions) -> GaitSummary {
 fn main() {
     let reference = walk(SimOptions::reference());
     let rows = [
-        ("multirate 200 us / 10 (default)", SimOptions::default()),
+        (
+            "multirate 1 ms / 20, 5 when quiet / 8 (default)",
+            SimOptions::default(),
+        ),
         (
             "multirate 100 us / 5",
             SimOptions {
@@ -29,6 +32,7 @@ fn main() {
                 scheme: Scheme::Multirate {
                     substeps: 5,
                     muscle_substeps: 1,
+                    quiet_substeps: None,
                 },
                 ..SimOptions::default()
             },
@@ -40,6 +44,7 @@ fn main() {
                 scheme: Scheme::Multirate {
                     substeps: 25,
                     muscle_substeps: 1,
+                    quiet_substeps: None,
                 },
                 ..SimOptions::default()
             },

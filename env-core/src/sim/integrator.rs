@@ -10,9 +10,9 @@
 //! [`Scheme::Multirate`] (the default of [`SimOptions`](super::SimOptions)) splits the rates
 //! instead: the skeleton advances with a macro step H (semi-implicit Euler in hip-rooted
 //! coordinates, [`HipFrame`]) and the muscles (their fibre-tendon dynamics are milliseconds
-//! slow: m substeps along a predicted MTU length path, 3 by default), and the contact points
+//! slow: m substeps along a predicted MTU length path, 8 by default), and the contact points
 //! near the ground, the joints near a limit and the thigh sheets advance inside H on the fine
-//! clock h = H/n in *contact space*: their velocities respond to the nonlinear ground, limit and
+//! clock h = H/n (coarser in a quiet step, [`is_quiet`]) in *contact space*: their velocities respond to the nonlinear ground, limit and
 //! sheet laws through the inverse inertia `W = G A⁻¹ Gᵀ` frozen over H (the vertical ground
 //! damping implicitly, the rest explicitly), and the stick/slide/touchdown events are handled at
 //! every substep boundary. The fast impulses then enter the macro update exactly, so the contact
@@ -26,7 +26,7 @@ use super::dynamics::{
     StateVec, ACT, LCE, LIMITED, NM, QD,
 };
 use crate::body::{coord, HipFrame, Leg, MatQ, Point, VecQ, NQ};
-use crate::contact::{vertical_spring_damper, ContactPoint, FrictionTrigger, Ground};
+use crate::contact::{vertical_spring_damper, ContactPoint, Friction, FrictionTrigger, Ground};
 use crate::muscle::contraction_with;
 
 /// A fixed-step integration scheme; `SimOptions::step` is its (macro) step. The default scheme
@@ -54,7 +54,37 @@ pub enum Scheme {
         /// step was enough, at 500 µs three are, at 1 ms eight (docs/model.md §8.5).
         #[serde(default = "one_muscle_substep")]
         muscle_substeps: u32,
+        /// Contact substeps of a *quiet* macro step, one whose every active contact point is
+        /// sticking and carries more than [`QUIET_MIN_LOAD`] ([`is_quiet`]); `None` (the
+        /// default when absent): every macro step takes `substeps`. No event is near in such a
+        /// step, and the springs' own clock is slow (docs/model.md §8.4 item 4): the default
+        /// takes 5 there, 20 elsewhere, within every fidelity gate (§8.5).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        quiet_substeps: Option<u32>,
     },
+}
+
+/// The least vertical load (N) of a sticking contact point in a quiet macro step ([`is_quiet`]):
+/// about a fifth of the body weight. Lighter points are where a foot is being loaded or
+/// unloaded (touchdown, heel-off, push-off), and the contact clock matters there: quiet steps
+/// below 100 N walked 1 % slow on coarse substeps, 85-250 N all stay inside the gates
+/// (docs/model.md §8.5).
+pub const QUIET_MIN_LOAD: f64 = 150.0;
+
+/// A macro step is quiet when every contact point that can act in it is in contact, sticking
+/// and loaded by more than [`QUIET_MIN_LOAD`] at its start: then no touchdown, lift-off or
+/// stick/slide event is near, and the contact rows are stiff springs whose own period (tens of
+/// ms) a coarse substep resolves. A step with no active contact point is quiet too (the feet
+/// cannot both be in the air while walking, so it only happens in a fall). Joint limits and
+/// sheets are springs of the same kind and do not count.
+pub fn is_quiet(
+    active: &[bool; 4],
+    contacts: &[ContactPoint; 4],
+    force: &[Vector2<f64>; 4],
+) -> bool {
+    (0..4).filter(|&k| active[k]).all(|k| {
+        contacts[k].in_contact && contacts[k].mode == Friction::Stick && force[k].y > QUIET_MIN_LOAD
+    })
 }
 
 fn one_muscle_substep() -> u32 {
@@ -90,10 +120,14 @@ pub fn integrate(
         Scheme::Multirate {
             substeps,
             muscle_substeps,
+            quiet_substeps,
         } => multirate(
             plant,
             h,
-            substeps.max(1),
+            ContactClock {
+                substeps: substeps.max(1),
+                quiet_substeps: quiet_substeps.unwrap_or(substeps).max(1),
+            },
             muscle_substeps.max(1),
             x,
             ev0,
@@ -193,10 +227,17 @@ const LIMIT_ROWS: usize = 8;
 const SHEET_ROWS: usize = LIMIT_ROWS + 6;
 type Fast = SVector<f64, NF>;
 
+/// Contact substeps per macro step: `substeps` in general, `quiet_substeps` in a quiet one.
+#[derive(Clone, Copy)]
+struct ContactClock {
+    substeps: u32,
+    quiet_substeps: u32,
+}
+
 fn multirate(
     plant: &Plant,
     h: f64,
-    substeps: u32,
+    clock: ContactClock,
     muscle_substeps: u32,
     x: &StateVec,
     ev: &Evaluation,
@@ -294,7 +335,13 @@ fn multirate(
     let fast = solver.row_space(&gm, &active_rows);
     let w = &fast.w;
 
-    // Fast substeps (semi-implicit Euler in fast space, events at substep boundaries).
+    // Fast substeps (semi-implicit Euler in fast space, events at substep boundaries), fewer
+    // when no contact event is near.
+    let substeps = if is_quiet(&contact_active, inputs.contacts, &ev.contact_force) {
+        clock.quiet_substeps
+    } else {
+        clock.substeps
+    };
     let hs = h / f64::from(substeps);
     let mut pos: [Vector2<f64>; 4] = Point::CONTACTS.map(|p| ev.kin.pos(p));
     let mut vel: [Vector2<f64>; 4] = Point::CONTACTS.map(|p| ev.kin.vel(p));
@@ -539,7 +586,74 @@ fn muscles_substepped(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::contact::Friction;
+    use crate::sim::{SimOptions, Walker};
+    use crate::Model;
     use rand::{RngExt, SeedableRng};
+
+    /// Quiet means every active point sticking under more than `QUIET_MIN_LOAD`; inactive
+    /// points do not count.
+    #[test]
+    fn a_step_is_quiet_only_with_every_active_point_sticking_under_load() {
+        let mut stuck = ContactPoint::default();
+        stuck.in_contact = true;
+        let loaded = Vector2::new(10.0, QUIET_MIN_LOAD + 1.0);
+        let contacts = [stuck; 4];
+        let active = [true, true, false, false];
+        let force = [loaded, loaded, Vector2::zeros(), Vector2::zeros()];
+        assert!(is_quiet(&active, &contacts, &force));
+        let mut light = force;
+        light[1].y = QUIET_MIN_LOAD;
+        assert!(!is_quiet(&active, &contacts, &light));
+        let mut sliding = contacts;
+        sliding[0].mode = Friction::Slide;
+        assert!(!is_quiet(&active, &sliding, &force));
+        let mut approaching = contacts;
+        approaching[1] = ContactPoint::default();
+        assert!(!is_quiet(&active, &approaching, &force));
+        // The unloaded right foot is not active here, so it does not count.
+        assert!(is_quiet(&active, &approaching.map(|_| stuck), &force));
+    }
+
+    /// Old option files (no `quiet_substeps`) load without quiet steps, and such options
+    /// serialise as before.
+    #[test]
+    fn quiet_substeps_are_optional_in_json() {
+        let json = r#"{"multirate":{"substeps":20,"muscle_substeps":8}}"#;
+        let scheme: Scheme = serde_json::from_str(json).unwrap();
+        assert_eq!(
+            scheme,
+            Scheme::Multirate {
+                substeps: 20,
+                muscle_substeps: 8,
+                quiet_substeps: None
+            }
+        );
+        assert_eq!(serde_json::to_string(&scheme).unwrap(), json);
+    }
+
+    /// Quiet steps with the general count are no quiet steps, bit for bit; the default's
+    /// 5 change the walk (so the quiet steps are taken at all).
+    #[test]
+    fn quiet_steps_with_the_general_count_change_nothing() {
+        let walk = |quiet_substeps| {
+            let options = SimOptions {
+                scheme: Scheme::Multirate {
+                    substeps: 20,
+                    muscle_substeps: 8,
+                    quiet_substeps,
+                },
+                record_interval: None,
+                ..SimOptions::default()
+            };
+            let mut w = Walker::new(Model::default(), options).unwrap();
+            w.advance(1.5);
+            w.state().x
+        };
+        let uniform = walk(None);
+        assert_eq!(walk(Some(20)), uniform);
+        assert_ne!(walk(Some(5)), uniform);
+    }
 
     /// `I + h·W·C` of the damped rows, for random positive definite W and positive C, is solved
     /// without pivoting to the accuracy of a pivoted LU, for every block size it meets.

@@ -90,10 +90,13 @@ impl Default for FallCriteria {
 }
 
 /// The default scheme: multirate with 20 contact substeps (50 µs: with the ground's damping
-/// implicit in the substeps, docs/model.md §8.4-§8.5) and 8 muscle substeps per macro step.
+/// implicit in the substeps, docs/model.md §8.4-§8.5), 5 in a quiet macro step (every active
+/// contact point sticking and loaded, [`integrator::is_quiet`]), and 8 muscle substeps per
+/// macro step.
 const MULTIRATE: Scheme = Scheme::Multirate {
     substeps: 20,
     muscle_substeps: 8,
+    quiet_substeps: Some(5),
 };
 /// The default macro step (s): 1 ms, the longest step the options accept (the trajectory's
 /// sampling interval). The default and the committed gaits pass every fidelity gate there
@@ -188,12 +191,13 @@ impl SimOptions {
         if let Scheme::Multirate {
             substeps,
             muscle_substeps,
+            quiet_substeps,
         } = self.scheme
         {
-            if substeps == 0 || muscle_substeps == 0 {
+            if substeps == 0 || muscle_substeps == 0 || quiet_substeps == Some(0) {
                 return Err(ModelError::Options(format!(
-                    "multirate substeps = {substeps}, muscle substeps = {muscle_substeps}: each \
-                     must be at least 1"
+                    "multirate substeps = {substeps}, muscle substeps = {muscle_substeps}, quiet \
+                     substeps = {quiet_substeps:?}: each must be at least 1"
                 )));
             }
         }
