@@ -361,8 +361,17 @@ impl Plant {
 
 /// Cholesky factor of a generalised matrix with some coordinates held at zero (their rows and
 /// columns replaced by the identity, their right-hand sides zeroed).
+///
+/// nalgebra factors; the triangular substitutions are written out here for one reason: each is a
+/// chain of eleven dependent steps, and nalgebra's divide by the diagonal at every step, which
+/// put a divider latency on the chain (the substitutions took about a seventh of the default
+/// scheme's wall time). The solver keeps the inverses of the diagonal and multiplies by them
+/// instead: 1.08 times the default's real-time factor (docs/model.md §8.5).
 pub(crate) struct LockedSolver {
-    chol: nalgebra::Cholesky<f64, nalgebra::Const<NQ>>,
+    /// The lower factor L of A = L·Lᵀ (the upper triangle is zero).
+    l: MatQ,
+    /// 1 / L_ii.
+    inv_diag: [f64; NQ],
     locked: &'static [usize],
 }
 
@@ -374,7 +383,14 @@ impl LockedSolver {
             a.column_mut(c).fill(0.0);
             a[(c, c)] = 1.0;
         }
-        a.cholesky().map(|chol| Self { chol, locked })
+        a.cholesky().map(|chol| {
+            let l = chol.unpack();
+            Self {
+                inv_diag: core::array::from_fn(|i| 1.0 / l[(i, i)]),
+                l,
+                locked,
+            }
+        })
     }
 
     /// Solve for one right-hand side.
@@ -382,7 +398,32 @@ impl LockedSolver {
         for &c in self.locked {
             rhs[c] = 0.0;
         }
-        self.chol.solve(&rhs)
+        self.forward(&mut rhs);
+        self.backward(&mut rhs);
+        rhs
+    }
+
+    /// `b ← L⁻¹·b`, column by column: once `x_i` is known, every later row loses its share at once
+    /// (independent updates, where a row-by-row dot product would chain them).
+    fn forward(&self, b: &mut VecQ) {
+        for i in 0..NQ {
+            let x = b[i] * self.inv_diag[i];
+            b[i] = x;
+            for r in i + 1..NQ {
+                b[r] -= x * self.l[(r, i)];
+            }
+        }
+    }
+
+    /// `b ← L⁻ᵀ·b`.
+    fn backward(&self, b: &mut VecQ) {
+        for i in (0..NQ).rev() {
+            let mut x = b[i];
+            for r in i + 1..NQ {
+                x -= self.l[(r, i)] * b[r];
+            }
+            b[i] = x * self.inv_diag[i];
+        }
     }
 
     /// The space spanned by the rows of `b` (the fast rows of the multirate step): its inverse
@@ -396,7 +437,6 @@ impl LockedSolver {
         rows: &[bool; R],
     ) -> RowSpace<'_, R> {
         let mut z = nalgebra::SMatrix::<f64, NQ, R>::zeros();
-        let l = self.chol.l_dirty();
         let mut active = [0; R];
         let mut n = 0;
         for r in (0..R).filter(|r| rows[*r]) {
@@ -404,8 +444,7 @@ impl LockedSolver {
             for &c in self.locked {
                 column[c] = 0.0;
             }
-            // The factor's diagonal is positive by construction, so the unchecked solve is exact.
-            l.solve_lower_triangular_unchecked_mut(&mut column);
+            self.forward(&mut column);
             z.set_column(r, &column);
             active[n] = r;
             n += 1;
@@ -435,10 +474,7 @@ impl<const R: usize> RowSpace<'_, R> {
     /// already done by the substitution that made `Z`.
     pub(crate) fn solve(&self, f: &nalgebra::SVector<f64, R>) -> VecQ {
         let mut x = self.z * f;
-        self.solver
-            .chol
-            .l_dirty()
-            .tr_solve_lower_triangular_unchecked_mut(&mut x);
+        self.solver.backward(&mut x);
         x
     }
 }
@@ -481,4 +517,70 @@ pub(crate) fn derivative(
         dx[LCE + k] = ev.lce_rate[k];
     }
     Some(dx)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// A random symmetric positive definite matrix with a spread of scales, like a mass matrix
+    /// with implicit stiff terms on its diagonal.
+    fn spd(rng: &mut rand_chacha::ChaCha8Rng) -> MatQ {
+        let b = MatQ::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let mut a = b * b.transpose();
+        for i in 0..NQ {
+            a[(i, i)] += rng.random_range(1e-3..1e3);
+        }
+        a
+    }
+
+    /// The substitutions by inverse diagonals solve `A·x = b` to the accuracy of nalgebra's LU,
+    /// with the locked coordinates zero; the row space's `W` and `solve` agree with dense
+    /// products of the same solves.
+    #[test]
+    fn locked_solves_match_a_dense_lu_and_the_row_space_agrees() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        const LOCKED: &[usize] = &[2, 7];
+        for _ in 0..200 {
+            let a = spd(&mut rng);
+            let rhs = VecQ::from_fn(|_, _| rng.random_range(-10.0..10.0));
+            let solver = LockedSolver::new(a, LOCKED).expect("positive definite");
+            let x = solver.solve(rhs);
+            let mut reduced = a;
+            let mut reduced_rhs = rhs;
+            for &c in LOCKED {
+                reduced.row_mut(c).fill(0.0);
+                reduced.column_mut(c).fill(0.0);
+                reduced[(c, c)] = 1.0;
+                reduced_rhs[c] = 0.0;
+            }
+            let lu = reduced.lu().solve(&reduced_rhs).expect("regular");
+            for i in 0..NQ {
+                assert!(
+                    (x[i] - lu[i]).abs() <= 1e-9 * (1.0 + lu[i].abs()),
+                    "{x} {lu}"
+                );
+            }
+            for &c in LOCKED {
+                assert_eq!(x[c], 0.0);
+            }
+
+            let b = nalgebra::SMatrix::<f64, 3, NQ>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let space = solver.row_space(&b, &[true, false, true]);
+            let f = nalgebra::SVector::<f64, 3>::new(0.7, 0.0, -1.3);
+            let dense = solver.solve(b.transpose() * f);
+            let mapped = space.solve(&f);
+            for i in 0..NQ {
+                assert!((mapped[i] - dense[i]).abs() <= 1e-9 * (1.0 + dense[i].abs()));
+            }
+            let columns: Vec<VecQ> = (0..NQ).map(|c| solver.solve(VecQ::ith(c, 1.0))).collect();
+            let w = b * MatQ::from_columns(&columns) * b.transpose();
+            assert!((space.w[(2, 0)] - w[(2, 0)]).abs() <= 1e-9 * (1.0 + w[(2, 0)].abs()));
+            assert_eq!(space.w[(1, 1)], 0.0);
+        }
+        let mut not_pd = MatQ::identity();
+        not_pd[(4, 4)] = -1.0;
+        assert!(LockedSolver::new(not_pd, LOCKED).is_none());
+    }
 }
