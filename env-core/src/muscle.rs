@@ -79,44 +79,148 @@ pub fn joint_torques(g: &LegGeometry, f: &[f64; 7]) -> [f64; 3] {
     ]
 }
 
+/// The muscle law's shared constants (docs/model.md §5.3), derived once from the parameters:
+/// `ln c` and the reciprocals of the parameters the law divides by. The integrators evaluate the
+/// law 14 times per substep and every fibre is a chain of dependent substeps: a logarithm per
+/// call cost as much as the rest of the law, and a division by a parameter puts the divider's
+/// latency on that chain where a product does not (docs/model.md §8.5). Every function of the
+/// law, public or not, goes through these, so each formula is written once.
+#[derive(Clone, Copy, Debug)]
+pub struct MuscleLaw {
+    ln_c: f64,
+    width: f64,
+    inv_width: f64,
+    inv_half_width: f64,
+    inv_ref_strain: f64,
+    eccentric_n: f64,
+    curvature_k: f64,
+    /// 1 / (N − 1).
+    inv_eccentric_span: f64,
+}
+
+impl MuscleLaw {
+    /// The constants of `p`.
+    pub fn new(p: &MuscleParams) -> Self {
+        Self {
+            ln_c: p.c.ln(),
+            width: p.width,
+            inv_width: 1.0 / p.width,
+            inv_half_width: 1.0 / (0.5 * p.width),
+            inv_ref_strain: 1.0 / p.tendon_ref_strain,
+            eccentric_n: p.eccentric_n,
+            curvature_k: p.curvature_k,
+            inv_eccentric_span: 1.0 / (p.eccentric_n - 1.0),
+        }
+    }
+
+    /// Normalised tendon force `(ε/ε_ref)²` of a strain ε > 0, else 0.
+    fn tendon_strain_force(&self, eps: f64) -> f64 {
+        if eps > 0.0 {
+            (eps * self.inv_ref_strain).powi(2)
+        } else {
+            0.0
+        }
+    }
+
+    /// Force-length factor `exp(ln(c)·|(l̃ − 1)/w|³)`.
+    fn force_length(&self, l_norm: f64) -> f64 {
+        (self.ln_c * ((l_norm - 1.0) * self.inv_width).abs().powi(3)).exp()
+    }
+
+    /// Parallel elastic element, `((l̃ − 1)/w)²` beyond l_opt.
+    fn parallel_elastic(&self, l_norm: f64) -> f64 {
+        if l_norm > 1.0 {
+            ((l_norm - 1.0) * self.inv_width).powi(2)
+        } else {
+            0.0
+        }
+    }
+
+    /// Buffer element, `((l̃ − (1 − w))/(w/2))²` below 1 − w.
+    fn buffer_elastic(&self, l_norm: f64) -> f64 {
+        let l_min = 1.0 - self.width;
+        if l_norm < l_min {
+            ((l_norm - l_min) * self.inv_half_width).powi(2)
+        } else {
+            0.0
+        }
+    }
+
+    /// Inverse force-velocity relation ṽ(f_v) of the Simulink, with its linear eccentric
+    /// continuation beyond f_v = N.
+    fn inverse_force_velocity(&self, fv: f64) -> f64 {
+        let (n, k) = (self.eccentric_n, self.curvature_k);
+        if fv <= 1.0 {
+            (fv - 1.0) / (1.0 + k * fv)
+        } else if fv <= n {
+            let u = (fv - n) * self.inv_eccentric_span;
+            (1.0 + u) / (1.0 - 7.56 * k * u)
+        } else {
+            1.0 + 0.01 * (fv - n)
+        }
+    }
+}
+
+/// The law of one MTU: the shared constants and the MTU's own (`Plant` keeps one per muscle).
+#[derive(Clone, Copy, Debug)]
+pub struct MtuLaw {
+    shared: MuscleLaw,
+    f_max: f64,
+    inv_l_opt: f64,
+    inv_l_slack: f64,
+    /// v_max·l_opt (m/s).
+    max_fibre_speed: f64,
+}
+
+impl MtuLaw {
+    /// The constants of MTU `m` of the muscles `p`.
+    pub fn new(p: &MuscleParams, m: &MtuParams) -> Self {
+        Self {
+            shared: MuscleLaw::new(p),
+            f_max: m.f_max,
+            inv_l_opt: 1.0 / m.l_opt,
+            inv_l_slack: 1.0 / m.l_slack,
+            max_fibre_speed: m.v_max * m.l_opt,
+        }
+    }
+
+    /// Normalised tendon force of a tendon length `l_se` (m).
+    fn tendon_force(&self, l_se: f64) -> f64 {
+        self.shared
+            .tendon_strain_force(l_se * self.inv_l_slack - 1.0)
+    }
+
+    /// Tendon force (N) and fibre velocity dl_ce/dt (m/s) (docs/model.md §5.3).
+    pub fn contraction(&self, activation: f64, l_ce: f64, l_mtu: f64) -> (f64, f64) {
+        let law = &self.shared;
+        let l_norm = l_ce * self.inv_l_opt;
+        let f_se = self.tendon_force(l_mtu - l_ce);
+        let f_be = law.buffer_elastic(l_norm);
+        let f_v =
+            (f_se + f_be) / (activation * law.force_length(l_norm) + law.parallel_elastic(l_norm));
+        let v_norm = law.inverse_force_velocity(f_v);
+        (self.f_max * f_se, self.max_fibre_speed * v_norm)
+    }
+}
+
 /// Normalised tendon force `f_se = (ε/ε_ref)²` for ε > 0 (docs/model.md §5.3).
 pub fn tendon_force(p: &MuscleParams, m: &MtuParams, l_se: f64) -> f64 {
-    let eps = l_se / m.l_slack - 1.0;
-    if eps > 0.0 {
-        (eps / p.tendon_ref_strain).powi(2)
-    } else {
-        0.0
-    }
+    MtuLaw::new(p, m).tendon_force(l_se)
 }
 
 /// Force-length factor `exp(ln(c)·|(l̃ − 1)/w|³)`.
 pub fn force_length(p: &MuscleParams, l_norm: f64) -> f64 {
-    force_length_with(p.c.ln(), p, l_norm)
-}
-
-/// [`force_length`] with `ln c` computed by the caller: the integrators evaluate the law 14 times
-/// per substep, and a logarithm per call cost as much as the rest of it.
-fn force_length_with(ln_c: f64, p: &MuscleParams, l_norm: f64) -> f64 {
-    (ln_c * ((l_norm - 1.0) / p.width).abs().powi(3)).exp()
+    MuscleLaw::new(p).force_length(l_norm)
 }
 
 /// Parallel elastic element, `((l̃ − 1)/w)²` beyond l_opt.
 pub fn parallel_elastic(p: &MuscleParams, l_norm: f64) -> f64 {
-    if l_norm > 1.0 {
-        ((l_norm - 1.0) / p.width).powi(2)
-    } else {
-        0.0
-    }
+    MuscleLaw::new(p).parallel_elastic(l_norm)
 }
 
 /// Buffer element, `((l̃ − (1 − w))/(w/2))²` below 1 − w.
 pub fn buffer_elastic(p: &MuscleParams, l_norm: f64) -> f64 {
-    let l_min = 1.0 - p.width;
-    if l_norm < l_min {
-        ((l_norm - l_min) / (0.5 * p.width)).powi(2)
-    } else {
-        0.0
-    }
+    MuscleLaw::new(p).buffer_elastic(l_norm)
 }
 
 /// Forward force-velocity relation f_v(ṽ) for ṽ in [−1, 1] (lengthening positive).
@@ -132,15 +236,7 @@ pub fn force_velocity(p: &MuscleParams, v: f64) -> f64 {
 /// Inverse force-velocity relation ṽ(f_v) of the Simulink, with its linear eccentric
 /// continuation beyond f_v = N (docs/model.md §5.3).
 pub fn inverse_force_velocity(p: &MuscleParams, fv: f64) -> f64 {
-    let (n, k) = (p.eccentric_n, p.curvature_k);
-    if fv <= 1.0 {
-        (fv - 1.0) / (1.0 + k * fv)
-    } else if fv <= n {
-        let u = (fv - n) / (n - 1.0);
-        (1.0 + u) / (1.0 - 7.56 * k * u)
-    } else {
-        1.0 + 0.01 * (fv - n)
-    }
+    MuscleLaw::new(p).inverse_force_velocity(fv)
 }
 
 /// Tendon force (N) and fibre velocity dl_ce/dt (m/s) of one MTU (docs/model.md §5.3).
@@ -151,25 +247,7 @@ pub fn contraction(
     l_ce: f64,
     l_mtu: f64,
 ) -> (f64, f64) {
-    contraction_with(p.c.ln(), p, m, activation, l_ce, l_mtu)
-}
-
-/// [`contraction`] with `ln c` of the force-length law given (`Plant::ln_c`, computed once).
-pub(crate) fn contraction_with(
-    ln_c: f64,
-    p: &MuscleParams,
-    m: &MtuParams,
-    activation: f64,
-    l_ce: f64,
-    l_mtu: f64,
-) -> (f64, f64) {
-    let l_norm = l_ce / m.l_opt;
-    let f_se = tendon_force(p, m, l_mtu - l_ce);
-    let f_be = buffer_elastic(p, l_norm);
-    let f_v = (f_se + f_be)
-        / (activation * force_length_with(ln_c, p, l_norm) + parallel_elastic(p, l_norm));
-    let v_norm = inverse_force_velocity(p, f_v);
-    (m.f_max * f_se, m.v_max * m.l_opt * v_norm)
+    MtuLaw::new(p, m).contraction(activation, l_ce, l_mtu)
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use nalgebra::{SVector, Vector2};
 
 use crate::body::{coord, Kinematics, Leg, MatQ, Point, Skeleton, VecQ, NQ};
 use crate::contact::{ContactPoint, Ground};
-use crate::muscle::{contraction_with, joint_torques, leg_geometry, LegGeometry};
+use crate::muscle::{joint_torques, leg_geometry, LegGeometry, MtuLaw};
 use crate::params::{JointLimitParams, Model, ThighModel};
 
 /// Number of muscles (7 per leg).
@@ -89,8 +89,8 @@ pub struct Plant {
     pub fmax: [f64; 7],
     /// Sheet stiffness k_p (N/m).
     pub sheet_k: f64,
-    /// `ln c` of the force-length law (docs/model.md §5.3), for [`contraction_with`].
-    pub(crate) ln_c: f64,
+    /// The muscle law's constants per muscle of one leg (docs/model.md §5.3).
+    pub(crate) law: [MtuLaw; 7],
 }
 
 impl Plant {
@@ -99,9 +99,9 @@ impl Plant {
         let skeleton = Skeleton::new(&model.body);
         let fmax = core::array::from_fn(|i| model.muscles.mtu[i].f_max);
         let sheet_k = model.body.sheet_stiffness();
-        let ln_c = model.muscles.c.ln();
+        let law = core::array::from_fn(|i| MtuLaw::new(&model.muscles, &model.muscles.mtu[i]));
         Self {
-            ln_c,
+            law,
             model,
             subsystems,
             skeleton,
@@ -269,16 +269,9 @@ impl Plant {
             let joints = leg.joints();
             let geo = &geometry[leg.index()];
             let mut f = [0.0; 7];
-            for (i, (fi, mtu)) in f.iter_mut().zip(&m.muscles.mtu).enumerate() {
+            for (i, (fi, law)) in f.iter_mut().zip(&self.law).enumerate() {
                 let k = leg.index() * 7 + i;
-                let (force, rate) = contraction_with(
-                    self.ln_c,
-                    &m.muscles,
-                    mtu,
-                    x[ACT + k],
-                    x[LCE + k],
-                    geo.length[i],
-                );
+                let (force, rate) = law.contraction(x[ACT + k], x[LCE + k], geo.length[i]);
                 *fi = force;
                 mtu_force[k] = force;
                 mtu_length[k] = geo.length[i];

@@ -27,7 +27,6 @@ use super::dynamics::{
 };
 use crate::body::{coord, HipFrame, Leg, MatQ, Point, VecQ, NQ};
 use crate::contact::{vertical_spring_damper, ContactPoint, Friction, FrictionTrigger, Ground};
-use crate::muscle::contraction_with;
 
 /// A fixed-step integration scheme; `SimOptions::step` is its (macro) step. The default scheme
 /// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 1 ms / 20
@@ -562,14 +561,7 @@ fn muscles_substepped(
         for k in 0..NM {
             let (m0, m1) = (ev.mtu_length[k], end_length[k / 7][k % 7]);
             a[k] = stim[k] + (a[k] - stim[k]) * decay;
-            let (f, v) = contraction_with(
-                plant.ln_c,
-                mp,
-                &mp.mtu[k % 7],
-                a[k],
-                l[k],
-                m0 + s * (m1 - m0),
-            );
+            let (f, v) = plant.law[k % 7].contraction(a[k], l[k], m0 + s * (m1 - m0));
             force_sum[k] += f;
             l[k] += hs * v;
         }
