@@ -85,11 +85,15 @@ pub struct ContactPoint {
 }
 
 /// Vertical ground force `F_y = k·δ·max(0, 1 − ẏ/v_max)` for penetration δ ≥ 0 (docs/model.md §2.2 item 2).
+///
+/// The laws of this module multiply by `1 / v_max` rather than divide by `v_max`: the
+/// reciprocal of a parameter is ready at once, while a division of the velocity would put the
+/// divider's latency on the chain of contact substeps (docs/model.md §8.5).
 pub fn vertical_force(g: &GroundParams, penetration: f64, vy: f64) -> f64 {
     if penetration <= 0.0 {
         return 0.0;
     }
-    g.k_y * penetration * (1.0 - vy / g.v_y_max).max(0.0)
+    g.k_y * penetration * (1.0 - vy * (1.0 / g.v_y_max)).max(0.0)
 }
 
 /// The vertical law at penetration δ as a spring and a damper, `F_y = max(0, s − c·ẏ)` with
@@ -100,7 +104,7 @@ pub fn vertical_spring_damper(g: &GroundParams, penetration: f64) -> (f64, f64) 
         return (0.0, 0.0);
     }
     let spring = g.k_y * penetration;
-    (spring, spring / g.v_y_max)
+    (spring, spring * (1.0 / g.v_y_max))
 }
 
 /// Stiction spring force `−k·Δx·(1 + sgn(Δx)·ẋ/v_max)`, applied only while `F_y > 0` (unclipped).
@@ -108,7 +112,7 @@ pub fn stick_force(g: &GroundParams, dx: f64, vx: f64, fy: f64) -> f64 {
     if fy <= 0.0 {
         return 0.0;
     }
-    -g.k_x * dx * (1.0 + dx.signum() * vx / g.v_x_max)
+    -g.k_x * dx * (1.0 + dx.signum() * vx * (1.0 / g.v_x_max))
 }
 
 /// Sliding force `−μ_slide·F_y·sgn(ẋ)`.

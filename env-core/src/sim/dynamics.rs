@@ -123,13 +123,14 @@ impl Plant {
 
     /// Thigh sheet force at compression `s` and rate `sd` (docs/model.md §1.3): `F = −k·s·(1 +
     /// sgn(s)·ṡ/v_max)`, unclipped, with its damping −∂F/∂ṡ and stiffness −∂F/∂s (clipped at 0)
-    /// for the implicit solve.
+    /// for the implicit solve. Multiplies by `1 / v_max`, off the substeps' chain, as the ground
+    /// laws do (`contact::vertical_force`).
     pub(crate) fn sheet_law(&self, s: f64, sd: f64) -> (f64, f64, f64) {
-        let v = self.model.body.sheet_v_max;
-        let gate = 1.0 + s.signum() * sd / v;
+        let inv_v = 1.0 / self.model.body.sheet_v_max;
+        let gate = 1.0 + s.signum() * sd * inv_v;
         (
             -self.sheet_k * s * gate,
-            self.sheet_k * s.abs() / v,
+            self.sheet_k * s.abs() * inv_v,
             (self.sheet_k * gate).max(0.0),
         )
     }
@@ -192,7 +193,8 @@ pub const LIMITED: [usize; 6] = [
     coord::HIP_R,
 ];
 
-/// Soft-limit torque (docs/model.md §3.2) with its damping and stiffness for the implicit solve.
+/// Soft-limit torque (docs/model.md §3.2) with its damping and stiffness for the implicit solve
+/// (by `1 / w_max`, as the ground laws, `contact::vertical_force`).
 pub(crate) fn limit_torque(
     phi: f64,
     rate: f64,
@@ -200,18 +202,18 @@ pub(crate) fn limit_torque(
     up: Option<f64>,
     l: &JointLimitParams,
 ) -> (f64, f64, f64) {
-    let (c, w) = (l.stiffness, l.w_max);
+    let (c, inv_w) = (l.stiffness, 1.0 / l.w_max);
     if let Some(up) = up.filter(|up| phi > *up) {
-        let gate = 1.0 + rate / w;
+        let gate = 1.0 + rate * inv_w;
         if gate > 0.0 {
             let pen = phi - up;
-            return (-c * pen * gate, c * pen / w, c * gate);
+            return (-c * pen * gate, c * pen * inv_w, c * gate);
         }
     } else if let Some(low) = low.filter(|low| phi < *low) {
-        let gate = 1.0 - rate / w;
+        let gate = 1.0 - rate * inv_w;
         if gate > 0.0 {
             let pen = low - phi;
-            return (c * pen * gate, c * pen / w, c * gate);
+            return (c * pen * gate, c * pen * inv_w, c * gate);
         }
     }
     (0.0, 0.0, 0.0)
