@@ -4,7 +4,7 @@
 //! All functions are pure. The force balance is the one the Simulink implements, with the
 //! parallel element inside the force-velocity denominator (docs/model.md §5.3, §10 #6).
 
-use crate::params::{ConstantLever, MtuParams, Muscle, MuscleParams, VariableLever};
+use crate::params::{Attachments, ConstantLever, MtuParams, Muscle, MuscleParams, VariableLever};
 
 /// Lever arm of a variable-lever attachment, `r0·cos(φ − φ_max)` (docs/model.md §4.1).
 pub fn variable_lever(a: &VariableLever, phi: f64) -> f64 {
@@ -13,7 +13,17 @@ pub fn variable_lever(a: &VariableLever, phi: f64) -> f64 {
 
 /// Length change of a variable-lever attachment, `ρ·r0·[sin(φ_ref − φ_max) − sin(φ − φ_max)]`.
 pub fn variable_length_change(a: &VariableLever, phi: f64) -> f64 {
-    a.rho * a.r0 * ((a.phi_ref - a.phi_max).sin() - (phi - a.phi_max).sin())
+    length_change(a, reference_sine(a), phi)
+}
+
+/// `sin(φ_ref − φ_max)` of a variable-lever attachment: a constant of the model.
+fn reference_sine(a: &VariableLever) -> f64 {
+    (a.phi_ref - a.phi_max).sin()
+}
+
+/// [`variable_length_change`] with its constant `sin(φ_ref − φ_max)` given.
+fn length_change(a: &VariableLever, reference_sine: f64, phi: f64) -> f64 {
+    a.rho * a.r0 * (reference_sine - (phi - a.phi_max).sin())
 }
 
 /// Length change of a hip attachment, `ρ·r0·(φ − φ_ref)` (sign applied by the caller).
@@ -35,34 +45,72 @@ pub struct LegGeometry {
 }
 
 /// MTU lengths and levers of one leg (docs/model.md §4.2).
-pub fn leg_geometry(p: &MuscleParams, [ankle, knee, hip]: [f64; 3]) -> LegGeometry {
-    let a = &p.attachments;
-    let l0 = |m: Muscle| p.of(m).l_opt + p.of(m).l_slack;
-    let length = [
-        l0(Muscle::Sol) + variable_length_change(&a.sol, ankle),
-        l0(Muscle::Ta) - variable_length_change(&a.ta, ankle),
-        l0(Muscle::Gas) + variable_length_change(&a.gas_ankle, ankle)
-            - variable_length_change(&a.gas_knee, knee),
-        l0(Muscle::Vas) + variable_length_change(&a.vas, knee),
-        l0(Muscle::Ham)
-            - constant_length_change(&a.ham_hip, hip)
-            - variable_length_change(&a.ham_knee, knee),
-        l0(Muscle::Glu) - constant_length_change(&a.glu, hip),
-        l0(Muscle::Hfl) + constant_length_change(&a.hfl, hip),
-    ];
-    LegGeometry {
-        length,
-        ankle_levers: [
-            variable_lever(&a.sol, ankle),
-            variable_lever(&a.ta, ankle),
-            variable_lever(&a.gas_ankle, ankle),
-        ],
-        knee_levers: [
-            variable_lever(&a.vas, knee),
-            variable_lever(&a.gas_knee, knee),
-            variable_lever(&a.ham_knee, knee),
-        ],
-        hip_levers: [a.glu.r0, a.ham_hip.r0, a.hfl.r0],
+pub fn leg_geometry(p: &MuscleParams, angles: [f64; 3]) -> LegGeometry {
+    GeometryLaw::new(p).leg(angles)
+}
+
+/// The muscle geometry's constants (docs/model.md §4), derived once per model (`Plant` keeps
+/// one): each variable lever's `sin(φ_ref − φ_max)` and each MTU's rest length l_opt + l_slack.
+/// Evaluated on the spot, those sines were a quarter of the sines of a default-scheme step.
+#[derive(Clone, Debug)]
+pub struct GeometryLaw {
+    attachments: Attachments,
+    /// `sin(φ_ref − φ_max)` of SOL, TA, GAS (ankle), GAS (knee), VAS, HAM (knee).
+    reference_sines: [f64; 6],
+    /// l_opt + l_slack per MTU, in [`Muscle::ALL`] order.
+    rest_length: [f64; 7],
+}
+
+impl GeometryLaw {
+    /// The constants of `p`.
+    pub fn new(p: &MuscleParams) -> Self {
+        let a = &p.attachments;
+        Self {
+            reference_sines: [
+                &a.sol,
+                &a.ta,
+                &a.gas_ankle,
+                &a.gas_knee,
+                &a.vas,
+                &a.ham_knee,
+            ]
+            .map(reference_sine),
+            rest_length: Muscle::ALL.map(|m| p.of(m).l_opt + p.of(m).l_slack),
+            attachments: a.clone(),
+        }
+    }
+
+    /// MTU lengths and levers of one leg at joint angles (ankle, knee, hip).
+    pub fn leg(&self, [ankle, knee, hip]: [f64; 3]) -> LegGeometry {
+        let a = &self.attachments;
+        let [sol, ta, gas_ankle, gas_knee, vas, ham_knee] = self.reference_sines;
+        let l0 = |m: Muscle| self.rest_length[m.index()];
+        let length = [
+            l0(Muscle::Sol) + length_change(&a.sol, sol, ankle),
+            l0(Muscle::Ta) - length_change(&a.ta, ta, ankle),
+            l0(Muscle::Gas) + length_change(&a.gas_ankle, gas_ankle, ankle)
+                - length_change(&a.gas_knee, gas_knee, knee),
+            l0(Muscle::Vas) + length_change(&a.vas, vas, knee),
+            l0(Muscle::Ham)
+                - constant_length_change(&a.ham_hip, hip)
+                - length_change(&a.ham_knee, ham_knee, knee),
+            l0(Muscle::Glu) - constant_length_change(&a.glu, hip),
+            l0(Muscle::Hfl) + constant_length_change(&a.hfl, hip),
+        ];
+        LegGeometry {
+            length,
+            ankle_levers: [
+                variable_lever(&a.sol, ankle),
+                variable_lever(&a.ta, ankle),
+                variable_lever(&a.gas_ankle, ankle),
+            ],
+            knee_levers: [
+                variable_lever(&a.vas, knee),
+                variable_lever(&a.gas_knee, knee),
+                variable_lever(&a.ham_knee, knee),
+            ],
+            hip_levers: [a.glu.r0, a.ham_hip.r0, a.hfl.r0],
+        }
     }
 }
 

@@ -9,7 +9,7 @@ use nalgebra::{SVector, Vector2};
 
 use crate::body::{coord, Kinematics, Leg, MatQ, Point, Skeleton, VecQ, NQ};
 use crate::contact::{ContactPoint, Ground};
-use crate::muscle::{joint_torques, leg_geometry, LegGeometry, MtuLaw};
+use crate::muscle::{joint_torques, GeometryLaw, LegGeometry, MtuLaw};
 use crate::params::{JointLimitParams, Model, ThighModel};
 
 /// Number of muscles (7 per leg).
@@ -91,6 +91,8 @@ pub struct Plant {
     pub sheet_k: f64,
     /// The muscle law's constants per muscle of one leg (docs/model.md §5.3).
     pub(crate) law: [MtuLaw; 7],
+    /// The muscle geometry's constants (docs/model.md §4).
+    pub(crate) geometry: GeometryLaw,
 }
 
 impl Plant {
@@ -102,6 +104,7 @@ impl Plant {
         let law = core::array::from_fn(|i| MtuLaw::new(&model.muscles, &model.muscles.mtu[i]));
         Self {
             law,
+            geometry: GeometryLaw::new(&model.muscles),
             model,
             subsystems,
             skeleton,
@@ -266,7 +269,7 @@ impl Plant {
         let mut lce_rate = [0.0; NM];
         let mut mtu_force = [0.0; NM];
         let mut mtu_length = [0.0; NM];
-        let geometry = Leg::BOTH.map(|leg| leg_geometry(&m.muscles, leg.joints().map(|j| q[j])));
+        let geometry = Leg::BOTH.map(|leg| self.geometry.leg(leg.joints().map(|j| q[j])));
         for leg in Leg::BOTH {
             let joints = leg.joints();
             let geo = &geometry[leg.index()];

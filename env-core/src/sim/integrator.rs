@@ -545,9 +545,8 @@ fn muscles_substepped(
     stim: &[f64; NM],
     y: &mut StateVec,
 ) -> [f64; NM] {
-    let mp = &plant.model.muscles;
     let end_length: [[f64; 7]; 2] =
-        Leg::BOTH.map(|leg| crate::muscle::leg_geometry(mp, leg.joints().map(|j| q_end[j])).length);
+        Leg::BOTH.map(|leg| plant.geometry.leg(leg.joints().map(|j| q_end[j])).length);
     let hs = h / f64::from(substeps);
     let decay = activation_decay(plant, hs);
     // The substeps run outermost: each muscle is a chain of dependent divisions and an exp,

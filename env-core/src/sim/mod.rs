@@ -22,7 +22,6 @@ use serde::{Deserialize, Serialize};
 use crate::body::{initial_coordinates, Kinematics, Leg, Point};
 use crate::contact::{ContactPoint, FrictionTrigger, Ground};
 use crate::error::ModelError;
-use crate::muscle::leg_geometry;
 use crate::params::{Model, Muscle, ReflexParams};
 use crate::reflex::{LegSensors, ReflexState, Sensors};
 pub use dynamics::Subsystems;
@@ -486,7 +485,7 @@ impl Walker {
         let mut act = [0.0; NM];
         let mut lce = [0.0; NM];
         for leg in Leg::BOTH {
-            let geo = leg_geometry(&m.muscles, leg.joints().map(|j| q[j]));
+            let geo = plant.geometry.leg(leg.joints().map(|j| q[j]));
             for i in 0..7 {
                 act[leg.index() * 7 + i] = m.muscles.initial_activation;
                 // Tendon exactly at slack length: zero initial force (docs/model.md §5.4).
