@@ -81,24 +81,11 @@ impl GeometryLaw {
     }
 
     /// MTU lengths and levers of one leg at joint angles (ankle, knee, hip).
-    pub fn leg(&self, [ankle, knee, hip]: [f64; 3]) -> LegGeometry {
+    pub fn leg(&self, angles: [f64; 3]) -> LegGeometry {
         let a = &self.attachments;
-        let [sol, ta, gas_ankle, gas_knee, vas, ham_knee] = self.reference_sines;
-        let l0 = |m: Muscle| self.rest_length[m.index()];
-        let length = [
-            l0(Muscle::Sol) + length_change(&a.sol, sol, ankle),
-            l0(Muscle::Ta) - length_change(&a.ta, ta, ankle),
-            l0(Muscle::Gas) + length_change(&a.gas_ankle, gas_ankle, ankle)
-                - length_change(&a.gas_knee, gas_knee, knee),
-            l0(Muscle::Vas) + length_change(&a.vas, vas, knee),
-            l0(Muscle::Ham)
-                - constant_length_change(&a.ham_hip, hip)
-                - length_change(&a.ham_knee, ham_knee, knee),
-            l0(Muscle::Glu) - constant_length_change(&a.glu, hip),
-            l0(Muscle::Hfl) + constant_length_change(&a.hfl, hip),
-        ];
+        let [ankle, knee, _] = angles;
         LegGeometry {
-            length,
+            length: self.lengths(angles),
             ankle_levers: [
                 variable_lever(&a.sol, ankle),
                 variable_lever(&a.ta, ankle),
@@ -111,6 +98,26 @@ impl GeometryLaw {
             ],
             hip_levers: [a.glu.r0, a.ham_hip.r0, a.hfl.r0],
         }
+    }
+
+    /// MTU lengths alone (m), in [`Muscle::ALL`] order: what the muscle substeps' length path
+    /// needs at the predicted end posture.
+    pub fn lengths(&self, [ankle, knee, hip]: [f64; 3]) -> [f64; 7] {
+        let a = &self.attachments;
+        let [sol, ta, gas_ankle, gas_knee, vas, ham_knee] = self.reference_sines;
+        let l0 = |m: Muscle| self.rest_length[m.index()];
+        [
+            l0(Muscle::Sol) + length_change(&a.sol, sol, ankle),
+            l0(Muscle::Ta) - length_change(&a.ta, ta, ankle),
+            l0(Muscle::Gas) + length_change(&a.gas_ankle, gas_ankle, ankle)
+                - length_change(&a.gas_knee, gas_knee, knee),
+            l0(Muscle::Vas) + length_change(&a.vas, vas, knee),
+            l0(Muscle::Ham)
+                - constant_length_change(&a.ham_hip, hip)
+                - length_change(&a.ham_knee, ham_knee, knee),
+            l0(Muscle::Glu) - constant_length_change(&a.glu, hip),
+            l0(Muscle::Hfl) + constant_length_change(&a.hfl, hip),
+        ]
     }
 }
 

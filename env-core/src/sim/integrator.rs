@@ -546,7 +546,7 @@ fn muscles_substepped(
     y: &mut StateVec,
 ) -> [f64; NM] {
     let end_length: [[f64; 7]; 2] =
-        Leg::BOTH.map(|leg| plant.geometry.leg(leg.joints().map(|j| q_end[j])).length);
+        Leg::BOTH.map(|leg| plant.geometry.lengths(leg.joints().map(|j| q_end[j])));
     let hs = h / f64::from(substeps);
     let decay = activation_decay(plant, hs);
     // The substeps run outermost: each muscle is a chain of dependent divisions and an exp,
