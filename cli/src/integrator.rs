@@ -25,10 +25,10 @@ pub struct IntegratorArgs {
     /// Integration (macro) step (s); the scheme's default if absent.
     #[arg(long)]
     pub step: Option<f64>,
-    /// Fast substeps per step of the multirate scheme.
+    /// Contact substeps per step of the multirate scheme (default 20).
     #[arg(long)]
     pub substeps: Option<u32>,
-    /// Muscle substeps per step of the multirate scheme (default 1).
+    /// Muscle substeps per step of the multirate scheme (default 8).
     #[arg(long)]
     pub muscle_substeps: Option<u32>,
     /// Contact substeps of a quiet step of the multirate scheme (every active contact point

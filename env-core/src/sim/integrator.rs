@@ -12,10 +12,10 @@
 //! coordinates, [`HipFrame`]) and the muscles (their fibre-tendon dynamics are milliseconds
 //! slow: m substeps along a predicted MTU length path, 8 by default), and the contact points
 //! near the ground, the joints near a limit and the thigh sheets advance inside H on the fine
-//! clock h = H/n (coarser in a quiet step, [`is_quiet`]) in *contact space*: their velocities respond to the nonlinear ground, limit and
-//! sheet laws through the inverse inertia `W = G A⁻¹ Gᵀ` frozen over H (the vertical ground
-//! damping implicitly, the rest explicitly), and the stick/slide/touchdown events are handled at
-//! every substep boundary. The fast impulses then enter the macro update exactly, so the contact
+//! clock h = H/n (coarser in a quiet step, [`is_quiet`]) in *contact space*: their velocities
+//! respond to the nonlinear ground, limit and sheet laws through the inverse inertia
+//! `W = G A⁻¹ Gᵀ` frozen over H (the vertical ground damping implicitly, the rest explicitly),
+//! and the stick/slide/touchdown events are handled at every substep boundary. The fast impulses then enter the macro update exactly, so the contact
 //! points end where the substeps took them (to first order in the change of G over H).
 
 use nalgebra::{SMatrix, SVector, Vector2};
@@ -65,9 +65,9 @@ pub enum Scheme {
 
 /// The least vertical load (N) of a sticking contact point in a quiet macro step ([`is_quiet`]):
 /// about a fifth of the body weight. Lighter points are where a foot is being loaded or
-/// unloaded (touchdown, heel-off, push-off), and the contact clock matters there: quiet steps
-/// below 100 N walked 1 % slow on coarse substeps, 85-250 N all stay inside the gates
-/// (docs/model.md §8.5).
+/// unloaded (touchdown, heel-off, push-off), and the contact clock matters there: with the
+/// threshold at 75 N or below the gait walked 1 % slow, from 85 to 300 N it stays inside the
+/// gates (docs/model.md §8.5).
 pub const QUIET_MIN_LOAD: f64 = 150.0;
 
 /// A macro step is quiet when every contact point that can act in it is in contact, sticking
@@ -577,7 +577,6 @@ fn muscles_substepped(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::contact::Friction;
     use crate::sim::{SimOptions, Walker};
     use crate::Model;
     use rand::{RngExt, SeedableRng};
