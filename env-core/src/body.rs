@@ -429,19 +429,20 @@ impl Skeleton {
 
     /// Positions, velocities, Jacobians and bias accelerations of every named point at (q, q̇).
     pub fn kinematics(&self, q: &VecQ, qd: &VecQ) -> Kinematics {
+        let mut kin = Kinematics::default();
+        self.kinematics_into(q, qd, &mut kin);
+        kin
+    }
+
+    /// [`Skeleton::kinematics`] written over `kin`, whatever it held: every field of every point
+    /// is overwritten. A walker keeps one buffer across its steps, so the ~4 KB of Jacobians are
+    /// neither zeroed first nor moved afterwards (docs/model.md §8.5).
+    pub fn kinematics_into(&self, q: &VecQ, qd: &VecQ, kin: &mut Kinematics) {
         let (gamma, gamma_dot) = absolute_angles(q, qd);
         let dir: [Vector2<f64>; N_ANGLES] =
             core::array::from_fn(|k| Vector2::new(gamma[k].cos(), gamma[k].sin()));
-        let root = Vector2::new(q[coord::X], q[coord::Y]);
-        let root_vel = Vector2::new(qd[coord::X], qd[coord::Y]);
-        let mut kin = Kinematics {
-            gamma,
-            gamma_dot,
-            pos: [root; N_POINTS],
-            vel: [root_vel; N_POINTS],
-            jac: [PointJacobian::zeros(); N_POINTS],
-            bias: [Vector2::zeros(); N_POINTS],
-        };
+        kin.gamma = gamma;
+        kin.gamma_dot = gamma_dot;
         for step in &self.order {
             let i = step.point;
             match step.parent {
@@ -452,8 +453,12 @@ impl Skeleton {
                     kin.bias[i] = kin.bias[p];
                 }
                 None => {
+                    kin.pos[i] = Vector2::new(q[coord::X], q[coord::Y]);
+                    kin.vel[i] = Vector2::new(qd[coord::X], qd[coord::Y]);
+                    kin.jac[i] = PointJacobian::zeros();
                     kin.jac[i][(0, coord::X)] = 1.0;
                     kin.jac[i][(1, coord::Y)] = 1.0;
+                    kin.bias[i] = Vector2::zeros();
                 }
             }
             let def = &self.points[i];
@@ -478,7 +483,6 @@ impl Skeleton {
                 }
             }
         }
-        kin
     }
 
     /// Joint-space mass matrix `M = Σ_b m_b J_bᵀ J_b + I_b a_bᵀ a_b` (symmetric positive definite).
@@ -555,6 +559,20 @@ pub struct Kinematics {
     pub jac: [PointJacobian; N_POINTS],
     /// Velocity-product accelerations `J̇ q̇`.
     pub bias: [Vector2<f64>; N_POINTS],
+}
+
+impl Default for Kinematics {
+    /// All zero: a buffer for [`Skeleton::kinematics_into`].
+    fn default() -> Self {
+        Self {
+            gamma: [0.0; N_ANGLES],
+            gamma_dot: [0.0; N_ANGLES],
+            pos: [Vector2::zeros(); N_POINTS],
+            vel: [Vector2::zeros(); N_POINTS],
+            jac: [PointJacobian::zeros(); N_POINTS],
+            bias: [Vector2::zeros(); N_POINTS],
+        }
+    }
 }
 
 impl Kinematics {
@@ -663,6 +681,20 @@ mod tests {
                 && (p.thigh_high_inertia() - 0.0012).abs() < 1e-12
         );
         assert!((p.sheet_stiffness() - 104_967.0).abs() < 0.5);
+    }
+
+    /// Written over a buffer of another posture's values (and NaNs), the kinematics are those
+    /// of a fresh buffer, bit for bit: no point or field is left over.
+    #[test]
+    fn kinematics_into_overwrites_every_field() {
+        let sk = Skeleton::new(&BodyParams::default());
+        let (q, qd) = initial_coordinates(&InitialConditions::default());
+        let fresh = sk.kinematics(&q, &qd);
+        let mut reused = sk.kinematics(&(q * 1.1), &(qd * -0.5));
+        reused.jac.iter_mut().for_each(|j| j.fill(f64::NAN));
+        reused.bias.iter_mut().for_each(|b| b.fill(f64::NAN));
+        sk.kinematics_into(&q, &qd, &mut reused);
+        assert_eq!(format!("{fresh:?}"), format!("{reused:?}"));
     }
 
     #[test]

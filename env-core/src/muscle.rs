@@ -32,7 +32,7 @@ pub fn constant_length_change(a: &ConstantLever, phi: f64) -> f64 {
 }
 
 /// MTU lengths and lever arms of one leg at joint angles (ankle, knee, hip).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LegGeometry {
     /// MTU lengths (m), in [`Muscle::ALL`] order.
     pub length: [f64; 7],

@@ -143,8 +143,9 @@ impl Plant {
     }
 }
 
-/// Everything one evaluation produces.
-#[derive(Clone, Debug)]
+/// Everything one evaluation produces (all zero by default: a buffer for
+/// [`Plant::complete_evaluation`]).
+#[derive(Clone, Debug, Default)]
 pub struct Evaluation {
     /// Kinematics at the evaluated state.
     pub kin: Kinematics,
@@ -230,24 +231,29 @@ impl Plant {
         ground: &Ground,
         contacts: &[ContactPoint; 4],
     ) -> Evaluation {
-        let q = q_of(x);
-        let qd = qd_of(x);
-        let kin = self.skeleton.kinematics(&q, &qd);
-        self.evaluate_with(kin, x, ground, contacts)
+        let mut ev = Evaluation::default();
+        self.skeleton
+            .kinematics_into(&q_of(x), &qd_of(x), &mut ev.kin);
+        self.complete_evaluation(x, ground, contacts, &mut ev);
+        ev
     }
 
-    /// [`Plant::evaluate`] with the kinematics already computed.
-    pub fn evaluate_with(
+    /// [`Plant::evaluate`] in place: `ev.kin` already holds the kinematics at `x` (a walker needs
+    /// them before the contact update that this evaluation reads), and every other field is
+    /// overwritten. A walker keeps one `Evaluation` across its steps, so its ~6 KB are filled
+    /// where they stay instead of being built and moved (docs/model.md §8.5).
+    pub fn complete_evaluation(
         &self,
-        kin: Kinematics,
         x: &StateVec,
         ground: &Ground,
         contacts: &[ContactPoint; 4],
-    ) -> Evaluation {
+        ev: &mut Evaluation,
+    ) {
         let m = &self.model;
+        let kin = &ev.kin;
         let q = q_of(x);
         let qd = qd_of(x);
-        let mut force = self.skeleton.gravity_minus_bias(&kin);
+        let mut force = self.skeleton.gravity_minus_bias(kin);
         let mut damping = VecQ::zeros();
         let mut stiffness = VecQ::zeros();
         let mut limit = StiffTerms::default();
@@ -304,7 +310,7 @@ impl Plant {
             }
         }
 
-        let mass = self.skeleton.mass_matrix(&kin);
+        ev.mass = self.skeleton.mass_matrix(kin);
         if !self.rigid_thighs() {
             for leg in Leg::BOTH {
                 let sc = leg.sheet();
@@ -317,20 +323,16 @@ impl Plant {
                 sheet.stiffness[sc] = k;
             }
         }
-        Evaluation {
-            kin,
-            mass,
-            force,
-            damping,
-            stiffness,
-            limit,
-            sheet,
-            lce_rate,
-            mtu_force,
-            mtu_length,
-            geometry,
-            contact_force,
-        }
+        ev.force = force;
+        ev.damping = damping;
+        ev.stiffness = stiffness;
+        ev.limit = limit;
+        ev.sheet = sheet;
+        ev.lce_rate = lce_rate;
+        ev.mtu_force = mtu_force;
+        ev.mtu_length = mtu_length;
+        ev.geometry = geometry;
+        ev.contact_force = contact_force;
     }
 
     /// Load signal per leg before filtering (m of sheet compression): the sheet coordinate, or for
@@ -531,6 +533,24 @@ mod tests {
             a[(i, i)] += rng.random_range(1e-3..1e3);
         }
         a
+    }
+
+    /// Completed over a buffer of another state's evaluation, an evaluation is the one
+    /// `evaluate` builds afresh, bit for bit.
+    #[test]
+    fn complete_evaluation_overwrites_every_field() {
+        let plant = Plant::new(Model::default(), Subsystems::default());
+        let (q, qd) = crate::body::initial_coordinates(&plant.model.initial);
+        let x = pack(&q, &qd, &[0.3; NM], &[0.08; NM]);
+        let mut contacts = [ContactPoint::default(); 4];
+        contacts[1].in_contact = true;
+        let ground = Ground::default();
+        let fresh = plant.evaluate(&x, &ground, &contacts);
+        let other = pack(&(q * 0.9), &(qd * 2.0), &[0.7; NM], &[0.05; NM]);
+        let mut reused = plant.evaluate(&other, &ground, &[ContactPoint::default(); 4]);
+        plant.skeleton.kinematics_into(&q, &qd, &mut reused.kin);
+        plant.complete_evaluation(&x, &ground, &contacts, &mut reused);
+        assert_eq!(format!("{fresh:?}"), format!("{reused:?}"));
     }
 
     /// The substitutions by inverse diagonals solve `A·x = b` to the accuracy of nalgebra's LU,

@@ -472,6 +472,9 @@ pub struct Walker {
     /// The reflex controller's parameters: an input, initially the model's (see the module doc).
     reflex: ReflexParams,
     state: State,
+    /// The buffer each step's evaluation is written into (not state: every step overwrites
+    /// it before reading). Boxed, so that taking it out for a step moves a pointer.
+    evaluation: Option<Box<Evaluation>>,
 }
 
 impl Walker {
@@ -523,6 +526,7 @@ impl Walker {
             plant,
             options,
             state,
+            evaluation: None,
         })
     }
 
@@ -621,18 +625,30 @@ impl Walker {
     }
 
     fn step(&mut self, hook: Option<&mut StimulationFn<'_>>) -> Result<(), FallReason> {
+        // The buffer leaves the walker for the step (a pointer move), so that the step may
+        // borrow both.
+        let mut ev = self.evaluation.take().unwrap_or_default();
+        let result = self.step_with(&mut ev, hook);
+        self.evaluation = Some(ev);
+        result
+    }
+
+    fn step_with(
+        &mut self,
+        ev: &mut Evaluation,
+        hook: Option<&mut StimulationFn<'_>>,
+    ) -> Result<(), FallReason> {
         let h = self.options.step;
-        let plant = &self.plant;
         let x = self.state.x;
-        let kin = plant
+        self.plant
             .skeleton
-            .kinematics(&dynamics::q_of(&x), &dynamics::qd_of(&x));
-        self.check_fall(&kin)?;
-        self.update_contacts(&kin);
-        let ev = self
-            .plant
-            .evaluate_with(kin, &x, &self.state.ground, &self.state.contacts);
-        let sensors = self.sensors(&ev)?;
+            .kinematics_into(&dynamics::q_of(&x), &dynamics::qd_of(&x), &mut ev.kin);
+        self.check_fall(&ev.kin)?;
+        self.update_contacts(&ev.kin);
+        self.plant
+            .complete_evaluation(&x, &self.state.ground, &self.state.contacts, ev);
+        let ev = &*ev;
+        let sensors = self.sensors(ev)?;
         let c = &self.plant.model.controller;
         let stim = self
             .state
@@ -657,7 +673,7 @@ impl Walker {
                 // A sample reads the state the trajectory belongs to: take the trajectory out
                 // while the sample is written (a move, no copy of the samples).
                 let mut trajectory = std::mem::take(&mut self.state.record.trajectory);
-                trajectory.record(&self.plant, &self.state, &ev);
+                trajectory.record(&self.plant, &self.state, ev);
                 self.state.record.trajectory = trajectory;
                 self.state.record.next_sample += interval;
             }
@@ -668,7 +684,7 @@ impl Walker {
             stimulation: &self.state.stimulation,
             trigger: self.options.friction_trigger,
         };
-        let next = integrator::integrate(&self.plant, self.options.scheme, h, &x, &ev, &mut inputs)
+        let next = integrator::integrate(&self.plant, self.options.scheme, h, &x, ev, &mut inputs)
             .ok_or_else(FallReason::not_positive_definite)?;
         if let Some(component) = next.iter().position(|v| !v.is_finite()) {
             return Err(FallReason::Diverged {
