@@ -242,9 +242,10 @@ pub struct Skeleton {
     angle_rows: [[f64; NQ]; N_ANGLES],
     /// The nonzero entries of each row of `angle_rows`, in coordinate order.
     angle_nonzero: [AngleRow; N_ANGLES],
-    /// Per body, the coordinates its COM Jacobian and angle row can depend on (the rest of the
-    /// mass-matrix contribution is zero), and how many there are.
-    body_coords: [([usize; NQ], usize); N_BODIES],
+    /// Per body, how many coordinates its COM Jacobian and angle row can depend on: the
+    /// coordinates are numbered along the chain from the root (docs/model.md §1.2), so a body's
+    /// are the first ones, and the rest of its mass-matrix contribution is zero.
+    body_coords: [usize; N_BODIES],
     /// The order in which the points' chains are evaluated, parents first.
     order: [Step; N_POINTS],
 }
@@ -385,7 +386,7 @@ impl Skeleton {
                 (nz, n)
             }),
             angle_rows,
-            body_coords: [([0; NQ], 0); N_BODIES],
+            body_coords: [0; N_BODIES],
             order: chain_order(&points),
             points,
         }
@@ -414,15 +415,12 @@ impl Skeleton {
                     used[s] = true;
                 }
             }
-            let mut list = [0; NQ];
-            let mut n = 0;
-            for (c, u) in used.iter().enumerate() {
-                if *u {
-                    list[n] = c;
-                    n += 1;
-                }
-            }
-            self.body_coords[b] = (list, n);
+            let n = used.iter().take_while(|u| **u).count();
+            assert!(
+                used[n..].iter().all(|u| !u),
+                "body {b} depends on a coordinate beyond its chain's prefix"
+            );
+            self.body_coords[b] = n;
         }
         self
     }
@@ -488,16 +486,21 @@ impl Skeleton {
     /// Joint-space mass matrix `M = Σ_b m_b J_bᵀ J_b + I_b a_bᵀ a_b` (symmetric positive definite).
     ///
     /// Accumulated on the upper triangle only and mirrored: this is the hottest loop of a step.
+    /// Each body touches the leading block of its coordinates (`body_coords`), one contiguous
+    /// column segment at a time, a loop the compiler vectorises.
     pub fn mass_matrix(&self, kin: &Kinematics) -> MatQ {
         let mut m = MatQ::zeros();
         for b in 0..N_BODIES {
-            let (j, mass, inertia) = (&kin.jac[b], self.mass[b], self.inertia[b]);
+            let (mass, inertia) = (self.mass[b], self.inertia[b]);
+            // Column-major 2×NQ: the x and y rows of coordinate r are entries 2r and 2r + 1.
+            let j = kin.jac[b].as_slice();
             let a = &self.angle_rows[self.body_angle[b] as usize];
-            let (cols, n) = &self.body_coords[b];
-            for (i, &c) in cols[..*n].iter().enumerate() {
-                let (jx, jy, ac) = (mass * j[(0, c)], mass * j[(1, c)], inertia * a[c]);
-                for &r in &cols[..=i] {
-                    m[(r, c)] += jx * j[(0, r)] + jy * j[(1, r)] + ac * a[r];
+            let n = self.body_coords[b];
+            for c in 0..n {
+                let (jx, jy, ac) = (mass * j[2 * c], mass * j[2 * c + 1], inertia * a[c]);
+                let column = &mut m.as_mut_slice()[c * NQ..c * NQ + c + 1];
+                for (r, entry) in column.iter_mut().enumerate() {
+                    *entry += jx * j[2 * r] + jy * j[2 * r + 1] + ac * a[r];
                 }
             }
         }

@@ -457,7 +457,13 @@ impl LockedSolver {
                 w[(c, r)] = v;
             }
         }
-        RowSpace { solver: self, z, w }
+        RowSpace {
+            solver: self,
+            z,
+            w,
+            active,
+            n,
+        }
     }
 }
 
@@ -467,9 +473,27 @@ pub(crate) struct RowSpace<'a, const R: usize> {
     z: nalgebra::SMatrix<f64, NQ, R>,
     /// The inverse inertia `B·A⁻¹·Bᵀ` of the space (zero outside the active rows).
     pub(crate) w: nalgebra::SMatrix<f64, R, R>,
+    /// The active rows, in order (the first `n`).
+    active: [usize; R],
+    n: usize,
 }
 
 impl<const R: usize> RowSpace<'_, R> {
+    /// `W·f`, column by column over the active columns alone: the others are zero, and so is
+    /// their share of the dense product (the multirate substeps take this product once per
+    /// substep, with about half of the columns active in a walk). The columns are added in the
+    /// order of the dense product, so the result is the same.
+    pub(crate) fn inverse_inertia_times(
+        &self,
+        f: &nalgebra::SVector<f64, R>,
+    ) -> nalgebra::SVector<f64, R> {
+        let mut out = nalgebra::SVector::<f64, R>::zeros();
+        for &c in &self.active[..self.n] {
+            out += self.w.column(c) * f[c];
+        }
+        out
+    }
+
     /// `A⁻¹·Bᵀ·f` for a force `f` of the space: `L⁻ᵀ·(Z·f)`, the forward half of the solve
     /// already done by the substitution that made `Z`.
     pub(crate) fn solve(&self, f: &nalgebra::SVector<f64, R>) -> VecQ {

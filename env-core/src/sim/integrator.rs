@@ -382,7 +382,7 @@ fn multirate(
         }
         // The slow forces act over the whole step, as they do in continuous time: a kick at the
         // start would swing the contact velocity by ~1 cm/s against a law with v_max = 3 cm/s.
-        let mut du = hs * (w * f) + kick_per_substep;
+        let mut du = hs * fast.inverse_inertia_times(&f) + kick_per_substep;
         let free_vy: [f64; 4] = core::array::from_fn(|k| vel[k].y + du[2 * k + 1] + hs * bias[k].y);
         damped.apply(w, hs, &free_vy, &mut f, &mut du)?;
         impulse += hs * f;
