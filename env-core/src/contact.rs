@@ -177,10 +177,24 @@ impl ContactPoint {
         p: Vector2<f64>,
         v: Vector2<f64>,
     ) {
+        self.update_and_force(g, ground, trigger, p, v);
+    }
+
+    /// [`ContactPoint::update`], then [`ContactPoint::force`] at the same position and velocity,
+    /// in one pass: the update already computes the vertical force and, while sticking, the
+    /// stiction force the law returns (the multirate substeps do both at every active point).
+    pub fn update_and_force(
+        &mut self,
+        g: &GroundParams,
+        ground: &Ground,
+        trigger: FrictionTrigger,
+        p: Vector2<f64>,
+        v: Vector2<f64>,
+    ) -> Vector2<f64> {
         let touching = p.y <= ground.height(p.x);
         if !touching {
             *self = ContactPoint::default();
-            return;
+            return Vector2::zeros();
         }
         if !self.in_contact {
             *self = ContactPoint {
@@ -207,13 +221,19 @@ impl ContactPoint {
             _ => {}
         }
         // Re-evaluate the stick condition against a new anchor so a fresh stick is not "over".
-        self.over_limit = match self.mode {
+        let fx = match self.mode {
             Friction::Stick => {
-                stick_force(g, p.x - self.anchor, v.x, fy).abs() > g.mu_stick * fy.abs()
+                let fx = stick_force(g, p.x - self.anchor, v.x, fy);
+                self.over_limit = fx.abs() > g.mu_stick * fy.abs();
+                fx
             }
-            Friction::Slide => over,
+            Friction::Slide => {
+                self.over_limit = over;
+                slide_force(g, v.x, fy)
+            }
         };
         self.slow = slow;
+        Vector2::new(fx, fy)
     }
 }
 

@@ -355,11 +355,19 @@ fn multirate(
     for j in 0..substeps {
         let mut f = Fast::zeros();
         for k in (0..4).filter(|k| contact_active[*k]) {
-            // At j = 0 the walker has just updated the contact states at this very state.
-            if j > 0 {
-                inputs.contacts[k].update(g, inputs.ground, inputs.trigger, pos[k], vel[k]);
-            }
-            let fk = inputs.contacts[k].force(g, inputs.ground, pos[k], vel[k]);
+            // At j = 0 the walker has just updated the contact states at this very state, and
+            // the evaluation holds their forces.
+            let fk = if j > 0 {
+                inputs.contacts[k].update_and_force(
+                    g,
+                    inputs.ground,
+                    inputs.trigger,
+                    pos[k],
+                    vel[k],
+                )
+            } else {
+                ev.contact_force[k]
+            };
             f[2 * k] = fk.x;
             f[2 * k + 1] = fk.y;
         }
