@@ -179,7 +179,12 @@ impl MuscleLaw {
 
     /// Force-length factor `exp(ln(c)·|(l̃ − 1)/w|³)`.
     fn force_length(&self, l_norm: f64) -> f64 {
-        (self.ln_c * ((l_norm - 1.0) * self.inv_width).abs().powi(3)).exp()
+        self.force_length_exponent(l_norm).exp()
+    }
+
+    /// The exponent `ln(c)·|(l̃ − 1)/w|³` of the force-length factor.
+    fn force_length_exponent(&self, l_norm: f64) -> f64 {
+        self.ln_c * ((l_norm - 1.0) * self.inv_width).abs().powi(3)
     }
 
     /// Parallel elastic element, `((l̃ − 1)/w)²` beyond l_opt.
@@ -247,14 +252,73 @@ impl MtuLaw {
 
     /// Tendon force (N) and fibre velocity dl_ce/dt (m/s) (docs/model.md §5.3).
     pub fn contraction(&self, activation: f64, l_ce: f64, l_mtu: f64) -> (f64, f64) {
+        let elastic = self.elastic(l_ce, l_mtu);
+        self.velocity(activation, &elastic, elastic.force_length_exponent.exp())
+    }
+
+    /// The first stage of [`MtuLaw::contraction`]: the elastic elements, and the exponent of
+    /// the force-length factor.
+    fn elastic(&self, l_ce: f64, l_mtu: f64) -> Elastic {
         let law = &self.shared;
         let l_norm = l_ce * self.inv_l_opt;
-        let f_se = self.tendon_force(l_mtu - l_ce);
-        let f_be = law.buffer_elastic(l_norm);
-        let f_v =
-            (f_se + f_be) / (activation * law.force_length(l_norm) + law.parallel_elastic(l_norm));
-        let v_norm = law.inverse_force_velocity(f_v);
-        (self.f_max * f_se, self.max_fibre_speed * v_norm)
+        Elastic {
+            tendon: self.tendon_force(l_mtu - l_ce),
+            buffer: law.buffer_elastic(l_norm),
+            parallel: law.parallel_elastic(l_norm),
+            force_length_exponent: law.force_length_exponent(l_norm),
+        }
+    }
+
+    /// The last stage of [`MtuLaw::contraction`], given the force-length factor: the
+    /// force-velocity factor the force balance asks for, and the fibre velocity that gives it.
+    fn velocity(&self, activation: f64, e: &Elastic, force_length: f64) -> (f64, f64) {
+        let f_v = (e.tendon + e.buffer) / (activation * force_length + e.parallel);
+        let v_norm = self.shared.inverse_force_velocity(f_v);
+        (self.f_max * e.tendon, self.max_fibre_speed * v_norm)
+    }
+}
+
+/// The normalised elastic forces of one MTU and the force-length exponent (the first stage of
+/// [`MtuLaw::contraction`]).
+#[derive(Clone, Copy, Default)]
+struct Elastic {
+    tendon: f64,
+    buffer: f64,
+    parallel: f64,
+    force_length_exponent: f64,
+}
+
+/// [`MtuLaw::contraction`] of `N` MTUs (MTU `k` has law `laws[k % 7]`: both legs, left first),
+/// stage by stage across them: every elastic stage, then every exp, then every force-velocity
+/// stage. Each MTU's operations are those of `contraction` in its order, so the results are
+/// the same to the bit. A law is a chain of an exp and two dependent divisions; one MTU after
+/// another, the divider waited on each chain in turn, while the stages side by side give it 14
+/// independent divisions at once (docs/model.md §8.5).
+pub fn contractions<const N: usize>(
+    laws: &[MtuLaw; 7],
+    activation: &[f64; N],
+    l_ce: &[f64; N],
+    l_mtu: &[f64; N],
+    force: &mut [f64; N],
+    rate: &mut [f64; N],
+) {
+    // MTU k = 7·leg + i has the law of muscle i.
+    let mut elastic = [Elastic::default(); N];
+    for leg in 0..N / 7 {
+        for (i, law) in laws.iter().enumerate() {
+            let k = 7 * leg + i;
+            elastic[k] = law.elastic(l_ce[k], l_mtu[k]);
+        }
+    }
+    let mut force_length = [0.0; N];
+    for k in 0..N {
+        force_length[k] = elastic[k].force_length_exponent.exp();
+    }
+    for leg in 0..N / 7 {
+        for (i, law) in laws.iter().enumerate() {
+            let k = 7 * leg + i;
+            (force[k], rate[k]) = law.velocity(activation[k], &elastic[k], force_length[k]);
+        }
     }
 }
 

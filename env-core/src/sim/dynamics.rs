@@ -9,7 +9,7 @@ use nalgebra::{SVector, Vector2};
 
 use crate::body::{coord, Kinematics, Leg, MatQ, Point, Skeleton, VecQ, NQ};
 use crate::contact::{ContactPoint, Ground};
-use crate::muscle::{joint_torques, GeometryLaw, LegGeometry, MtuLaw};
+use crate::muscle::{contractions, joint_torques, GeometryLaw, LegGeometry, MtuLaw};
 use crate::params::{JointLimitParams, Model, ThighModel};
 
 /// Number of muscles (7 per leg).
@@ -276,18 +276,23 @@ impl Plant {
         let mut mtu_force = [0.0; NM];
         let mut mtu_length = [0.0; NM];
         let geometry = Leg::BOTH.map(|leg| self.geometry.leg(leg.joints().map(|j| q[j])));
+        for k in 0..NM {
+            mtu_length[k] = geometry[k / 7].length[k % 7];
+        }
+        let activation = core::array::from_fn(|k| x[ACT + k]);
+        let fibre = core::array::from_fn(|k| x[LCE + k]);
+        contractions(
+            &self.law,
+            &activation,
+            &fibre,
+            &mtu_length,
+            &mut mtu_force,
+            &mut lce_rate,
+        );
         for leg in Leg::BOTH {
             let joints = leg.joints();
             let geo = &geometry[leg.index()];
-            let mut f = [0.0; 7];
-            for (i, (fi, law)) in f.iter_mut().zip(&self.law).enumerate() {
-                let k = leg.index() * 7 + i;
-                let (force, rate) = law.contraction(x[ACT + k], x[LCE + k], geo.length[i]);
-                *fi = force;
-                mtu_force[k] = force;
-                mtu_length[k] = geo.length[i];
-                lce_rate[k] = rate;
-            }
+            let f = core::array::from_fn(|m| mtu_force[leg.index() * 7 + m]);
             let torque = if self.subsystems.muscles {
                 joint_torques(geo, &f)
             } else {

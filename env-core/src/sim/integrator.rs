@@ -27,6 +27,7 @@ use super::dynamics::{
 };
 use crate::body::{coord, HipFrame, Leg, MatQ, Point, VecQ, NQ};
 use crate::contact::{vertical_spring_damper, ContactPoint, Friction, FrictionTrigger, Ground};
+use crate::muscle::contractions;
 
 /// A fixed-step integration scheme; `SimOptions::step` is its (macro) step. The default scheme
 /// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 1 ms / 20
@@ -565,12 +566,17 @@ fn muscles_substepped(
     let mut force_sum = ev.mtu_force;
     for j in 1..substeps {
         let s = f64::from(j) / f64::from(substeps);
+        let mut l_mtu = [0.0; NM];
         for k in 0..NM {
             let (m0, m1) = (ev.mtu_length[k], end_length[k / 7][k % 7]);
             a[k] = stim[k] + (a[k] - stim[k]) * decay;
-            let (f, v) = plant.law[k % 7].contraction(a[k], l[k], m0 + s * (m1 - m0));
-            force_sum[k] += f;
-            l[k] += hs * v;
+            l_mtu[k] = m0 + s * (m1 - m0);
+        }
+        let (mut force, mut rate) = ([0.0; NM], [0.0; NM]);
+        contractions(&plant.law, &a, &l, &l_mtu, &mut force, &mut rate);
+        for k in 0..NM {
+            force_sum[k] += force[k];
+            l[k] += hs * rate[k];
         }
     }
     let mut change = [0.0; NM];
