@@ -23,7 +23,12 @@ fn reference_sine(a: &VariableLever) -> f64 {
 
 /// [`variable_length_change`] with its constant `sin(φ_ref − φ_max)` given.
 fn length_change(a: &VariableLever, reference_sine: f64, phi: f64) -> f64 {
-    a.rho * a.r0 * (reference_sine - (phi - a.phi_max).sin())
+    length_change_of_sine(a, reference_sine, (phi - a.phi_max).sin())
+}
+
+/// [`length_change`] with `sin(φ − φ_max)` given.
+fn length_change_of_sine(a: &VariableLever, reference_sine: f64, sine: f64) -> f64 {
+    a.rho * a.r0 * (reference_sine - sine)
 }
 
 /// Length change of a hip attachment, `ρ·r0·(φ − φ_ref)` (sign applied by the caller).
@@ -83,18 +88,24 @@ impl GeometryLaw {
     /// MTU lengths and levers of one leg at joint angles (ankle, knee, hip).
     pub fn leg(&self, angles: [f64; 3]) -> LegGeometry {
         let a = &self.attachments;
-        let [ankle, knee, _] = angles;
+        // The lengths need the sines of the lever angles, the levers their cosines: one
+        // `sin_cos` per lever gives both.
+        let [sol, ta, gas_ankle, gas_knee, vas, ham_knee] =
+            self.lever_angles(angles).map(f64::sin_cos);
         LegGeometry {
-            length: self.lengths(angles),
+            length: self.lengths_of(
+                [sol.0, ta.0, gas_ankle.0, gas_knee.0, vas.0, ham_knee.0],
+                angles[2],
+            ),
             ankle_levers: [
-                variable_lever(&a.sol, ankle),
-                variable_lever(&a.ta, ankle),
-                variable_lever(&a.gas_ankle, ankle),
+                a.sol.r0 * sol.1,
+                a.ta.r0 * ta.1,
+                a.gas_ankle.r0 * gas_ankle.1,
             ],
             knee_levers: [
-                variable_lever(&a.vas, knee),
-                variable_lever(&a.gas_knee, knee),
-                variable_lever(&a.ham_knee, knee),
+                a.vas.r0 * vas.1,
+                a.gas_knee.r0 * gas_knee.1,
+                a.ham_knee.r0 * ham_knee.1,
             ],
             hip_levers: [a.glu.r0, a.ham_hip.r0, a.hfl.r0],
         }
@@ -102,19 +113,36 @@ impl GeometryLaw {
 
     /// MTU lengths alone (m), in [`Muscle::ALL`] order: what the muscle substeps' length path
     /// needs at the predicted end posture.
-    pub fn lengths(&self, [ankle, knee, hip]: [f64; 3]) -> [f64; 7] {
+    pub fn lengths(&self, angles: [f64; 3]) -> [f64; 7] {
+        self.lengths_of(self.lever_angles(angles).map(f64::sin), angles[2])
+    }
+
+    /// φ − φ_max of the six variable levers, in the order of `reference_sines`.
+    fn lever_angles(&self, [ankle, knee, _]: [f64; 3]) -> [f64; 6] {
         let a = &self.attachments;
-        let [sol, ta, gas_ankle, gas_knee, vas, ham_knee] = self.reference_sines;
+        [
+            ankle - a.sol.phi_max,
+            ankle - a.ta.phi_max,
+            ankle - a.gas_ankle.phi_max,
+            knee - a.gas_knee.phi_max,
+            knee - a.vas.phi_max,
+            knee - a.ham_knee.phi_max,
+        ]
+    }
+
+    /// The MTU lengths from the sines of the lever angles and the hip angle.
+    fn lengths_of(&self, sines: [f64; 6], hip: f64) -> [f64; 7] {
+        let a = &self.attachments;
+        let change = |k: usize, l: &VariableLever| {
+            length_change_of_sine(l, self.reference_sines[k], sines[k])
+        };
         let l0 = |m: Muscle| self.rest_length[m.index()];
         [
-            l0(Muscle::Sol) + length_change(&a.sol, sol, ankle),
-            l0(Muscle::Ta) - length_change(&a.ta, ta, ankle),
-            l0(Muscle::Gas) + length_change(&a.gas_ankle, gas_ankle, ankle)
-                - length_change(&a.gas_knee, gas_knee, knee),
-            l0(Muscle::Vas) + length_change(&a.vas, vas, knee),
-            l0(Muscle::Ham)
-                - constant_length_change(&a.ham_hip, hip)
-                - length_change(&a.ham_knee, ham_knee, knee),
+            l0(Muscle::Sol) + change(0, &a.sol),
+            l0(Muscle::Ta) - change(1, &a.ta),
+            l0(Muscle::Gas) + change(2, &a.gas_ankle) - change(3, &a.gas_knee),
+            l0(Muscle::Vas) + change(4, &a.vas),
+            l0(Muscle::Ham) - constant_length_change(&a.ham_hip, hip) - change(5, &a.ham_knee),
             l0(Muscle::Glu) - constant_length_change(&a.glu, hip),
             l0(Muscle::Hfl) + constant_length_change(&a.hfl, hip),
         ]

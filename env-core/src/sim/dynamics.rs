@@ -420,14 +420,41 @@ impl LockedSolver {
         }
     }
 
+    /// Solve for two right-hand sides, each exactly as [`LockedSolver::solve`] would.
+    pub(crate) fn solve_pair(&self, a: VecQ, b: VecQ) -> (VecQ, VecQ) {
+        let mut rhs = [a, b];
+        for r in &mut rhs {
+            for &c in self.locked {
+                r[c] = 0.0;
+            }
+            self.forward(r);
+        }
+        self.backward_each(&mut rhs);
+        let [a, b] = rhs;
+        (a, b)
+    }
+
     /// `b ← L⁻ᵀ·b`.
     fn backward(&self, b: &mut VecQ) {
+        self.backward_each(core::array::from_mut(b));
+    }
+
+    /// [`LockedSolver::backward`] of several right-hand sides side by side. Each row's dot
+    /// product waits for the row below it, a chain of dependent subtractions; two independent
+    /// chains interleaved take about the time of one (docs/model.md §8.5). Each right-hand side
+    /// sees the operations of a backward substitution of its own, in the same order.
+    fn backward_each<const K: usize>(&self, b: &mut [VecQ; K]) {
         for i in (0..NQ).rev() {
-            let mut x = b[i];
+            let mut x: [f64; K] = core::array::from_fn(|k| b[k][i]);
             for r in i + 1..NQ {
-                x -= self.l[(r, i)] * b[r];
+                let l = self.l[(r, i)];
+                for (xk, bk) in x.iter_mut().zip(b.iter()) {
+                    *xk -= l * bk[r];
+                }
             }
-            b[i] = x * self.inv_diag[i];
+            for (xk, bk) in x.iter().zip(b.iter_mut()) {
+                bk[i] = xk * self.inv_diag[i];
+            }
         }
     }
 
@@ -499,12 +526,18 @@ impl<const R: usize> RowSpace<'_, R> {
         out
     }
 
-    /// `A⁻¹·Bᵀ·f` for a force `f` of the space: `L⁻ᵀ·(Z·f)`, the forward half of the solve
-    /// already done by the substitution that made `Z`.
-    pub(crate) fn solve(&self, f: &nalgebra::SVector<f64, R>) -> VecQ {
-        let mut x = self.z * f;
-        self.solver.backward(&mut x);
-        x
+    /// `A⁻¹·Bᵀ·f` for two forces `f`, `g` of the space: `L⁻ᵀ·(Z·f)`, the forward half of each
+    /// solve already done by the substitution that made `Z` (the multirate step maps its
+    /// velocity and position impulses back together, [`LockedSolver::solve_pair`]).
+    pub(crate) fn solve_pair(
+        &self,
+        f: &nalgebra::SVector<f64, R>,
+        g: &nalgebra::SVector<f64, R>,
+    ) -> (VecQ, VecQ) {
+        let mut x = [self.z * f, self.z * g];
+        self.solver.backward_each(&mut x);
+        let [a, b] = x;
+        (a, b)
     }
 }
 
@@ -616,11 +649,25 @@ mod tests {
             let b = nalgebra::SMatrix::<f64, 3, NQ>::from_fn(|_, _| rng.random_range(-1.0..1.0));
             let space = solver.row_space(&b, &[true, false, true]);
             let f = nalgebra::SVector::<f64, 3>::new(0.7, 0.0, -1.3);
-            let dense = solver.solve(b.transpose() * f);
-            let mapped = space.solve(&f);
+            let g = nalgebra::SVector::<f64, 3>::new(-0.2, 0.0, 2.1);
+            let (dense_f, dense_g) = (
+                solver.solve(b.transpose() * f),
+                solver.solve(b.transpose() * g),
+            );
+            let (mapped_f, mapped_g) = space.solve_pair(&f, &g);
             for i in 0..NQ {
-                assert!((mapped[i] - dense[i]).abs() <= 1e-9 * (1.0 + dense[i].abs()));
+                assert!((mapped_f[i] - dense_f[i]).abs() <= 1e-9 * (1.0 + dense_f[i].abs()));
+                assert!((mapped_g[i] - dense_g[i]).abs() <= 1e-9 * (1.0 + dense_g[i].abs()));
             }
+            // Two right-hand sides at once are each solved exactly as alone.
+            let (ra, rb) = (
+                VecQ::from_fn(|_, _| rng.random_range(-10.0..10.0)),
+                VecQ::from_fn(|_, _| rng.random_range(-10.0..10.0)),
+            );
+            assert_eq!(
+                solver.solve_pair(ra, rb),
+                (solver.solve(ra), solver.solve(rb))
+            );
             let columns: Vec<VecQ> = (0..NQ).map(|c| solver.solve(VecQ::ith(c, 1.0))).collect();
             let w = b * MatQ::from_columns(&columns) * b.transpose();
             assert!((space.w[(2, 0)] - w[(2, 0)]).abs() <= 1e-9 * (1.0 + w[(2, 0)].abs()));

@@ -270,17 +270,21 @@ fn multirate(
         &(ev.stiffness - ev.limit.stiffness - ev.sheet.stiffness),
         &zd,
     )?;
-    let mut dv_free = solver.solve(h * in_z(&slow_force) + correction);
+    let slow_rhs = h * in_z(&slow_force) + correction;
     let mut y = *x;
+    let mut dv_free;
     if muscle_substeps == 1 {
         // One muscle step per macro step: the fibres step as in semi-implicit Euler and the
         // tendon forces stay at their start values, so no MTU length path is needed.
+        dv_free = solver.solve(slow_rhs);
         muscles_euler_step(plant, h, x, ev, inputs.stimulation, &mut y);
     } else {
         // Predict the end posture with every force at its start value (contact, limits and
         // sheets too) for the MTU length path of the muscle substeps; the muscles read only the
         // joint coordinates, which z shares with q.
-        let z_pred = z + h * (zd + solver.solve(h * in_z(&ev.force) + correction));
+        let dz_pred;
+        (dv_free, dz_pred) = solver.solve_pair(slow_rhs, h * in_z(&ev.force) + correction);
+        let z_pred = z + h * (zd + dz_pred);
         let mean_force_change = muscles_substepped(
             plant,
             h,
@@ -416,8 +420,9 @@ fn multirate(
     // With the slow velocity change spread evenly over n substeps, the positions see a fraction
     // (n + 1)/(2n) of it (1 for n = 1: semi-implicit Euler).
     let n = f64::from(substeps);
-    let zd_new = zd + dv_free + fast.solve(&impulse);
-    let z_new = z + h * zd + (h * (n + 1.0) / (2.0 * n)) * dv_free + fast.solve(&position_impulse);
+    let (dzd_fast, dz_fast) = fast.solve_pair(&impulse, &position_impulse);
+    let zd_new = zd + dv_free + dzd_fast;
+    let z_new = z + h * zd + (h * (n + 1.0) / (2.0 * n)) * dv_free + dz_fast;
     let (q_new, qd_new) = plant.skeleton.ball_rooted(&z_new, &zd_new);
     y.fixed_rows_mut::<NQ>(QD).copy_from(&qd_new);
     y.fixed_rows_mut::<NQ>(0).copy_from(&q_new);
