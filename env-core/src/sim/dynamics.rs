@@ -468,34 +468,33 @@ impl LockedSolver {
         b: &nalgebra::SMatrix<f64, R, NQ>,
         rows: &[bool; R],
     ) -> RowSpace<'_, R> {
-        let mut z = nalgebra::SMatrix::<f64, NQ, R>::zeros();
-        let mut active = [0; R];
-        let mut n = 0;
+        // Built in place (the space is 3.5 KB, and moving its parts in cost two copies a step).
+        let mut space = RowSpace {
+            solver: self,
+            z: nalgebra::SMatrix::zeros(),
+            w: nalgebra::SMatrix::zeros(),
+            active: [0; R],
+            n: 0,
+        };
         for r in (0..R).filter(|r| rows[*r]) {
             let mut column = b.row(r).transpose();
             for &c in self.locked {
                 column[c] = 0.0;
             }
             self.forward(&mut column);
-            z.set_column(r, &column);
-            active[n] = r;
-            n += 1;
+            space.z.set_column(r, &column);
+            space.active[space.n] = r;
+            space.n += 1;
         }
-        let mut w = nalgebra::SMatrix::<f64, R, R>::zeros();
-        for (i, &r) in active[..n].iter().enumerate() {
+        let (z, w, active) = (&space.z, &mut space.w, &space.active[..space.n]);
+        for (i, &r) in active.iter().enumerate() {
             for &c in &active[..=i] {
                 let v = z.column(r).dot(&z.column(c));
                 w[(r, c)] = v;
                 w[(c, r)] = v;
             }
         }
-        RowSpace {
-            solver: self,
-            z,
-            w,
-            active,
-            n,
-        }
+        space
     }
 }
 
@@ -526,6 +525,15 @@ impl<const R: usize> RowSpace<'_, R> {
         out
     }
 
+    /// `Z·f` over the active columns (the others are zero), in the dense product's order.
+    fn z_times(&self, f: &nalgebra::SVector<f64, R>) -> VecQ {
+        let mut out = VecQ::zeros();
+        for &c in &self.active[..self.n] {
+            out += self.z.column(c) * f[c];
+        }
+        out
+    }
+
     /// `A⁻¹·Bᵀ·f` for two forces `f`, `g` of the space: `L⁻ᵀ·(Z·f)`, the forward half of each
     /// solve already done by the substitution that made `Z` (the multirate step maps its
     /// velocity and position impulses back together, [`LockedSolver::solve_pair`]).
@@ -534,7 +542,7 @@ impl<const R: usize> RowSpace<'_, R> {
         f: &nalgebra::SVector<f64, R>,
         g: &nalgebra::SVector<f64, R>,
     ) -> (VecQ, VecQ) {
-        let mut x = [self.z * f, self.z * g];
+        let mut x = [self.z_times(f), self.z_times(g)];
         self.solver.backward_each(&mut x);
         let [a, b] = x;
         (a, b)
