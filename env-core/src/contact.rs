@@ -169,21 +169,11 @@ impl ContactPoint {
     /// Touchdowns and lift-offs are not reported here: the walker's gait events are changes of
     /// a *leg's* contact (heel or ball), which it finds by comparing the flags across steps, so
     /// it also sees the changes the multirate scheme makes at its substeps.
+    ///
+    /// Returns the ground force after the update, [`ContactPoint::force`] at the same position and
+    /// velocity: the update computes the vertical force and, while sticking, the stiction force
+    /// the law returns, and the multirate substeps need both at every active point.
     pub fn update(
-        &mut self,
-        g: &GroundParams,
-        ground: &Ground,
-        trigger: FrictionTrigger,
-        p: Vector2<f64>,
-        v: Vector2<f64>,
-    ) {
-        self.update_and_force(g, ground, trigger, p, v);
-    }
-
-    /// [`ContactPoint::update`], then [`ContactPoint::force`] at the same position and velocity,
-    /// in one pass: the update already computes the vertical force and, while sticking, the
-    /// stiction force the law returns (the multirate substeps do both at every active point).
-    pub fn update_and_force(
         &mut self,
         g: &GroundParams,
         ground: &Ground,
@@ -247,7 +237,36 @@ mod tests {
 
     /// One discrete update of `c` on flat ground with default constants.
     fn at(c: &mut ContactPoint, trigger: FrictionTrigger, p: Vector2<f64>, v: Vector2<f64>) {
-        c.update(&g(), &Ground::FLAT, trigger, p, v)
+        c.update(&g(), &Ground::FLAT, trigger, p, v);
+    }
+
+    /// The force an update returns is the force law's at the same point after the update:
+    /// in the air, at touchdown, sticking, breaking into a slide and sliding.
+    #[test]
+    fn an_update_returns_the_force_of_the_updated_state() {
+        let g = g();
+        let mut c = ContactPoint::default();
+        let path = [
+            (Vector2::new(0.0, 0.01), Vector2::new(0.3, -0.5)),
+            (Vector2::new(0.001, -0.002), Vector2::new(0.2, -0.3)),
+            (Vector2::new(0.0012, -0.003), Vector2::new(0.01, -0.05)),
+            (Vector2::new(0.02, -0.001), Vector2::new(0.8, 0.0)),
+            (Vector2::new(0.03, -0.001), Vector2::new(0.5, 0.01)),
+            (Vector2::new(0.03, -0.001), Vector2::new(0.0, 0.0)),
+        ];
+        let mut modes = Vec::new();
+        for (p, v) in path {
+            let returned = c.update(&g, &Ground::FLAT, FrictionTrigger::Level, p, v);
+            assert_eq!(
+                returned,
+                c.force(&g, &Ground::FLAT, p, v),
+                "{c:?} at {p} {v}"
+            );
+            modes.push((c.in_contact, c.mode));
+        }
+        assert!(modes.contains(&(true, Friction::Slide)), "{modes:?}");
+        assert!(modes.contains(&(true, Friction::Stick)), "{modes:?}");
+        assert!(modes.contains(&(false, Friction::Stick)), "{modes:?}");
     }
 
     #[test]

@@ -363,13 +363,7 @@ fn multirate(
             // At j = 0 the walker has just updated the contact states at this very state, and
             // the evaluation holds their forces.
             let fk = if j > 0 {
-                inputs.contacts[k].update_and_force(
-                    g,
-                    inputs.ground,
-                    inputs.trigger,
-                    pos[k],
-                    vel[k],
-                )
+                inputs.contacts[k].update(g, inputs.ground, inputs.trigger, pos[k], vel[k])
             } else {
                 ev.contact_force[k]
             };
