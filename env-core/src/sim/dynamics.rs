@@ -520,7 +520,7 @@ impl<const R: usize> RowSpace<'_, R> {
     ) -> nalgebra::SVector<f64, R> {
         let mut out = nalgebra::SVector::<f64, R>::zeros();
         for &c in &self.active[..self.n] {
-            out += self.w.column(c) * f[c];
+            out.axpy(f[c], &self.w.column(c), 1.0);
         }
         out
     }
@@ -529,7 +529,7 @@ impl<const R: usize> RowSpace<'_, R> {
     fn z_times(&self, f: &nalgebra::SVector<f64, R>) -> VecQ {
         let mut out = VecQ::zeros();
         for &c in &self.active[..self.n] {
-            out += self.z.column(c) * f[c];
+            out.axpy(f[c], &self.z.column(c), 1.0);
         }
         out
     }

@@ -686,7 +686,8 @@ impl Walker {
         };
         let next = integrator::integrate(&self.plant, self.options.scheme, h, &x, ev, &mut inputs)
             .ok_or_else(FallReason::not_positive_definite)?;
-        if let Some(component) = next.iter().position(|v| !v.is_finite()) {
+        // Over the slice: nalgebra's own element iterator does not unroll (1.2 % of a step).
+        if let Some(component) = next.as_slice().iter().position(|v| !v.is_finite()) {
             return Err(FallReason::Diverged {
                 what: Divergence::NonFinite {
                     component,
