@@ -8,7 +8,12 @@ use crate::params::{Attachments, ConstantLever, MtuParams, Muscle, MuscleParams,
 
 /// Lever arm of a variable-lever attachment, `r0·cos(φ − φ_max)` (docs/model.md §4.1).
 pub fn variable_lever(a: &VariableLever, phi: f64) -> f64 {
-    a.r0 * (phi - a.phi_max).cos()
+    lever_of_cosine(a, (phi - a.phi_max).cos())
+}
+
+/// [`variable_lever`] with `cos(φ − φ_max)` given.
+fn lever_of_cosine(a: &VariableLever, cosine: f64) -> f64 {
+    a.r0 * cosine
 }
 
 /// Length change of a variable-lever attachment, `ρ·r0·[sin(φ_ref − φ_max) − sin(φ − φ_max)]`.
@@ -98,14 +103,14 @@ impl GeometryLaw {
                 angles[2],
             ),
             ankle_levers: [
-                a.sol.r0 * sol.1,
-                a.ta.r0 * ta.1,
-                a.gas_ankle.r0 * gas_ankle.1,
+                lever_of_cosine(&a.sol, sol.1),
+                lever_of_cosine(&a.ta, ta.1),
+                lever_of_cosine(&a.gas_ankle, gas_ankle.1),
             ],
             knee_levers: [
-                a.vas.r0 * vas.1,
-                a.gas_knee.r0 * gas_knee.1,
-                a.ham_knee.r0 * ham_knee.1,
+                lever_of_cosine(&a.vas, vas.1),
+                lever_of_cosine(&a.gas_knee, gas_knee.1),
+                lever_of_cosine(&a.ham_knee, ham_knee.1),
             ],
             hip_levers: [a.glu.r0, a.ham_hip.r0, a.hfl.r0],
         }
