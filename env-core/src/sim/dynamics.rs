@@ -399,13 +399,33 @@ impl LockedSolver {
     }
 
     /// Solve for one right-hand side.
-    pub(crate) fn solve(&self, mut rhs: VecQ) -> VecQ {
-        for &c in self.locked {
-            rhs[c] = 0.0;
+    pub(crate) fn solve(&self, rhs: VecQ) -> VecQ {
+        let [x] = self.solve_each([rhs]);
+        x
+    }
+
+    /// Solve for two right-hand sides, each exactly as [`LockedSolver::solve`] would.
+    pub(crate) fn solve_pair(&self, a: VecQ, b: VecQ) -> (VecQ, VecQ) {
+        let [a, b] = self.solve_each([a, b]);
+        (a, b)
+    }
+
+    /// Solve for `K` right-hand sides, their backward substitutions side by side
+    /// ([`LockedSolver::backward_each`]).
+    fn solve_each<const K: usize>(&self, mut rhs: [VecQ; K]) -> [VecQ; K] {
+        for r in &mut rhs {
+            self.zero_locked(r);
+            self.forward(r);
         }
-        self.forward(&mut rhs);
-        self.backward(&mut rhs);
+        self.backward_each(&mut rhs);
         rhs
+    }
+
+    /// Zero the locked coordinates of a right-hand side (their rows are the identity's).
+    fn zero_locked(&self, b: &mut VecQ) {
+        for &c in self.locked {
+            b[c] = 0.0;
+        }
     }
 
     /// `b ← L⁻¹·b`, column by column: once `x_i` is known, every later row loses its share at once
@@ -420,26 +440,7 @@ impl LockedSolver {
         }
     }
 
-    /// Solve for two right-hand sides, each exactly as [`LockedSolver::solve`] would.
-    pub(crate) fn solve_pair(&self, a: VecQ, b: VecQ) -> (VecQ, VecQ) {
-        let mut rhs = [a, b];
-        for r in &mut rhs {
-            for &c in self.locked {
-                r[c] = 0.0;
-            }
-            self.forward(r);
-        }
-        self.backward_each(&mut rhs);
-        let [a, b] = rhs;
-        (a, b)
-    }
-
-    /// `b ← L⁻ᵀ·b`.
-    fn backward(&self, b: &mut VecQ) {
-        self.backward_each(core::array::from_mut(b));
-    }
-
-    /// [`LockedSolver::backward`] of several right-hand sides side by side. Each row's dot
+    /// `b ← L⁻ᵀ·b` for several right-hand sides side by side. Each row's dot
     /// product waits for the row below it, a chain of dependent subtractions; two independent
     /// chains interleaved take about the time of one (docs/model.md §8.5). Each right-hand side
     /// sees the operations of a backward substitution of its own, in the same order.
@@ -460,7 +461,7 @@ impl LockedSolver {
 
     /// The space spanned by the rows of `b` (the fast rows of the multirate step): its inverse
     /// inertia `W = B·A⁻¹·Bᵀ` through one forward substitution (with A = L·Lᵀ it is `ZᵀZ` for
-    /// `Z = L⁻¹Bᵀ`), and `Z` itself, with which [`RowSpace::solve`] maps a force of that space
+    /// `Z = L⁻¹Bᵀ`), and `Z` itself, with which [`RowSpace::solve_pair`] maps forces of that space
     /// back by the backward substitution alone. Only the rows marked in `rows` may be nonzero:
     /// the substitutions and products run over those alone (the others would give exact zeros).
     pub(crate) fn row_space<const R: usize>(
@@ -478,9 +479,7 @@ impl LockedSolver {
         };
         for r in (0..R).filter(|r| rows[*r]) {
             let mut column = b.row(r).transpose();
-            for &c in self.locked {
-                column[c] = 0.0;
-            }
+            self.zero_locked(&mut column);
             self.forward(&mut column);
             space.z.set_column(r, &column);
             space.active[space.n] = r;
@@ -518,18 +517,19 @@ impl<const R: usize> RowSpace<'_, R> {
         &self,
         f: &nalgebra::SVector<f64, R>,
     ) -> nalgebra::SVector<f64, R> {
-        let mut out = nalgebra::SVector::<f64, R>::zeros();
-        for &c in &self.active[..self.n] {
-            out.axpy(f[c], &self.w.column(c), 1.0);
-        }
-        out
+        self.active_columns_times(&self.w, f)
     }
 
-    /// `Z·f` over the active columns (the others are zero), in the dense product's order.
-    fn z_times(&self, f: &nalgebra::SVector<f64, R>) -> VecQ {
-        let mut out = VecQ::zeros();
+    /// `m·f` for a matrix whose columns outside the active rows are zero (`W`, `Z`), over the
+    /// active columns alone, in the dense product's order.
+    fn active_columns_times<const D: usize>(
+        &self,
+        m: &nalgebra::SMatrix<f64, D, R>,
+        f: &nalgebra::SVector<f64, R>,
+    ) -> nalgebra::SVector<f64, D> {
+        let mut out = nalgebra::SVector::<f64, D>::zeros();
         for &c in &self.active[..self.n] {
-            out.axpy(f[c], &self.z.column(c), 1.0);
+            out.axpy(f[c], &m.column(c), 1.0);
         }
         out
     }
@@ -542,7 +542,10 @@ impl<const R: usize> RowSpace<'_, R> {
         f: &nalgebra::SVector<f64, R>,
         g: &nalgebra::SVector<f64, R>,
     ) -> (VecQ, VecQ) {
-        let mut x = [self.z_times(f), self.z_times(g)];
+        let mut x = [
+            self.active_columns_times(&self.z, f),
+            self.active_columns_times(&self.z, g),
+        ];
         self.solver.backward_each(&mut x);
         let [a, b] = x;
         (a, b)
@@ -624,7 +627,7 @@ mod tests {
     }
 
     /// The substitutions by inverse diagonals solve `A·x = b` to the accuracy of nalgebra's LU,
-    /// with the locked coordinates zero; the row space's `W` and `solve` agree with dense
+    /// with the locked coordinates zero; the row space's `W` and `solve_pair` agree with dense
     /// products of the same solves.
     #[test]
     fn locked_solves_match_a_dense_lu_and_the_row_space_agrees() {

@@ -15,8 +15,9 @@
 //! clock h = H/n (coarser in a quiet step, [`is_quiet`]) in *contact space*: their velocities
 //! respond to the nonlinear ground, limit and sheet laws through the inverse inertia
 //! `W = G A⁻¹ Gᵀ` frozen over H (the vertical ground damping implicitly, the rest explicitly),
-//! and the stick/slide/touchdown events are handled at every substep boundary. The fast impulses then enter the macro update exactly, so the contact
-//! points end where the substeps took them (to first order in the change of G over H).
+//! and the stick/slide/touchdown events are handled at every substep boundary. The fast impulses
+//! then enter the macro update exactly, so the contact points end where the substeps took them
+//! (to first order in the change of G over H).
 
 use nalgebra::{SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
