@@ -18,7 +18,9 @@ def test_sb3_check_env_passes_for_every_action_mode(action_mode):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(vppwalker.VppWalkerEnv(action_mode=action_mode), warn=True)
-    messages = [str(w.message) for w in caught]
+    # A ResourceWarning here is the garbage collector closing a file another test left
+    # open (pytest-xdist runs tests in any order); it says nothing about check_env.
+    messages = [str(w.message) for w in caught if not issubclass(w.category, ResourceWarning)]
     if action_mode == "stimulation":
         # Stimulations live in [0, 1]; SB3 recommends [-1, 1] for every Box.
         assert len(messages) == 1 and "symmetric and normalized Box action space" in messages[0]
