@@ -490,6 +490,15 @@ impl Skeleton {
     /// column segment at a time, a loop the compiler vectorises.
     pub fn mass_matrix(&self, kin: &Kinematics) -> MatQ {
         let mut m = MatQ::zeros();
+        self.mass_matrix_into(kin, &mut m);
+        m
+    }
+
+    /// [`Skeleton::mass_matrix`] written into `m` (every entry overwritten): the evaluation
+    /// keeps its matrix where it stays, rather than building one and moving its 968 bytes.
+    pub fn mass_matrix_into(&self, kin: &Kinematics, m: &mut MatQ) {
+        // The slice, not nalgebra's element iterator, which does not unroll.
+        m.as_mut_slice().fill(0.0);
         for b in 0..N_BODIES {
             let (mass, inertia) = (self.mass[b], self.inertia[b]);
             // Column-major 2×NQ: the x and y rows of coordinate r are entries 2r and 2r + 1.
@@ -509,7 +518,6 @@ impl Skeleton {
                 m[(c, r)] = m[(r, c)];
             }
         }
-        m
     }
 
     /// Generalised gravity force minus the velocity-product terms: `Σ_b J_bᵀ m_b (g − p̈_bias)`.

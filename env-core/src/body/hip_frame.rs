@@ -63,29 +63,31 @@ impl HipFrame {
         Self { delta }
     }
 
-    /// `Pᵀ·M·P`: a matrix of the ball-rooted coordinates (mass, inertia) in hip-rooted ones.
+    /// `m ← Pᵀ·m·P`: a matrix of the ball-rooted coordinates (mass, inertia) in hip-rooted ones.
     ///
     /// `M·P` then `Pᵀ·(M·P)`, each as three rank-one updates by the rows of `P − I`. Those rows
     /// have at most five nonzeros of eleven (the left leg's chain and sheet), and only they are
-    /// visited: a zero term adds nothing, so this is the dense update's sum in its order.
-    pub fn congruence(&self, m: &MatQ) -> MatQ {
-        let mut mp = *m;
-        for (k, &c) in ROOT.iter().enumerate() {
+    /// visited: a zero term adds nothing, so this is the dense update's sum in its order. Each
+    /// update reads a root column (then row) as it was before the updates: those few entries are
+    /// kept aside, and the matrix is updated where it stays (two intermediate matrices of 968
+    /// bytes cost a copy each, docs/model.md §8.5).
+    pub fn congruence_in_place(&self, m: &mut MatQ) {
+        let columns = ROOT.map(|c| m.column(c).into_owned());
+        for (k, column) in columns.iter().enumerate() {
             for (j, d) in self.nonzeros(k) {
                 for i in 0..NQ {
-                    mp[(i, j)] += m[(i, c)] * d;
+                    m[(i, j)] += column[i] * d;
                 }
             }
         }
-        let mut out = mp;
-        for (k, &c) in ROOT.iter().enumerate() {
+        let rows = ROOT.map(|c| m.row(c).into_owned());
+        for (k, row) in rows.iter().enumerate() {
             for (i, d) in self.nonzeros(k) {
                 for j in 0..NQ {
-                    out[(i, j)] += d * mp[(c, j)];
+                    m[(i, j)] += d * row[j];
                 }
             }
         }
-        out
     }
 
     /// The nonzero entries `(column, value)` of row `k` of `P − I`.
@@ -246,7 +248,9 @@ mod tests {
         let p = frame.rows(&MatQ::identity());
         let m = sk.mass_matrix(&kin);
         let dense = p.transpose() * m * p;
-        assert!((frame.congruence(&m) - dense).amax() < 1e-12 * m.amax());
+        let mut congruent = m;
+        frame.congruence_in_place(&mut congruent);
+        assert!((congruent - dense).amax() < 1e-12 * m.amax());
         let f = VecQ::from_fn(|c, _| (c as f64).cos() * 10.0);
         assert!((frame.force(&f) - p.transpose() * f).amax() < 1e-12);
     }

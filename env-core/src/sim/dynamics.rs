@@ -315,7 +315,7 @@ impl Plant {
             }
         }
 
-        ev.mass = self.skeleton.mass_matrix(kin);
+        self.skeleton.mass_matrix_into(kin, &mut ev.mass);
         if !self.rigid_thighs() {
             for leg in Leg::BOTH {
                 let sc = leg.sheet();
@@ -382,19 +382,17 @@ pub(crate) struct LockedSolver {
 
 impl LockedSolver {
     /// Factor `a`; `None` if it is not positive definite.
+    #[inline]
     pub(crate) fn new(mut a: MatQ, locked: &'static [usize]) -> Option<Self> {
         for &c in locked {
             a.row_mut(c).fill(0.0);
             a.column_mut(c).fill(0.0);
             a[(c, c)] = 1.0;
         }
-        a.cholesky().map(|chol| {
-            let l = chol.unpack();
-            Self {
-                inv_diag: core::array::from_fn(|i| 1.0 / l[(i, i)]),
-                l,
-                locked,
-            }
+        factor_in_place(&mut a).then(|| Self {
+            inv_diag: core::array::from_fn(|i| 1.0 / a[(i, i)]),
+            l: a,
+            locked,
         })
     }
 
@@ -458,29 +456,30 @@ impl LockedSolver {
             }
         }
     }
+}
 
-    /// The space spanned by the rows of `b` (the fast rows of the multirate step): its inverse
-    /// inertia `W = B·A⁻¹·Bᵀ` through one forward substitution (with A = L·Lᵀ it is `ZᵀZ` for
-    /// `Z = L⁻¹Bᵀ`), and `Z` itself, with which [`RowSpace::solve_pair`] maps forces of that space
-    /// back by the backward substitution alone. Only the rows marked in `rows` may be nonzero:
-    /// the substitutions and products run over those alone (the others would give exact zeros).
-    pub(crate) fn row_space<const R: usize>(
-        &self,
-        b: &nalgebra::SMatrix<f64, R, NQ>,
-        rows: &[bool; R],
-    ) -> RowSpace<'_, R> {
-        // Built in place (the space is 3.5 KB, and moving its parts in cost two copies a step).
-        let mut space = RowSpace {
-            solver: self,
+impl<'a, const R: usize> RowSpace<'a, R> {
+    /// The empty space of `solver` (no row yet).
+    pub(crate) fn new(solver: &'a LockedSolver) -> Self {
+        Self {
+            solver,
             z: nalgebra::SMatrix::zeros(),
             w: nalgebra::SMatrix::zeros(),
             active: [0; R],
             n: 0,
-        };
+        }
+    }
+
+    /// Span the rows of `b` marked in `rows`; only those may be nonzero, and the substitutions
+    /// and products run over them alone (the others would give exact zeros). Once per space:
+    /// it adds to the empty space of [`RowSpace::new`].
+    pub(crate) fn span(&mut self, b: &nalgebra::SMatrix<f64, R, NQ>, rows: &[bool; R]) {
+        debug_assert_eq!(self.n, 0, "a row space is spanned once");
+        let (solver, space) = (self.solver, self);
         for r in (0..R).filter(|r| rows[*r]) {
             let mut column = b.row(r).transpose();
-            self.zero_locked(&mut column);
-            self.forward(&mut column);
+            solver.zero_locked(&mut column);
+            solver.forward(&mut column);
             space.z.set_column(r, &column);
             space.active[space.n] = r;
             space.n += 1;
@@ -493,11 +492,50 @@ impl LockedSolver {
                 w[(c, r)] = v;
             }
         }
-        space
     }
 }
 
-/// A row space of a [`LockedSolver`]: see [`LockedSolver::row_space`].
+/// `a ← L` of `a = L·Lᵀ` (the upper triangle zeroed); false if `a` is not positive definite.
+///
+/// nalgebra's `Cholesky::new`, operation for operation (left-looking: column j loses
+/// `L_jk·L[j.., k]` for each earlier column k, then takes the square root of its diagonal and is
+/// divided by it), so the factor is the same to the bit. It is written out only to factor where
+/// the matrix stays: nalgebra takes and returns it by value, two copies of 968 bytes a step.
+fn factor_in_place(a: &mut MatQ) -> bool {
+    let entries = a.as_mut_slice();
+    for j in 0..NQ {
+        let (before, from_j) = entries.split_at_mut(j * NQ);
+        let column = &mut from_j[j..NQ];
+        for k in 0..j {
+            let earlier = &before[k * NQ + j..(k + 1) * NQ];
+            let l_jk = earlier[0];
+            for (e, l) in column.iter_mut().zip(earlier) {
+                *e -= l_jk * l;
+            }
+        }
+        // nalgebra's test: a zero, negative or NaN pivot has no (real) square root.
+        if column[0].is_nan() || column[0] <= 0.0 {
+            return false;
+        }
+        let pivot = column[0].sqrt();
+        column[0] = pivot;
+        for e in &mut column[1..] {
+            *e /= pivot;
+        }
+    }
+    for j in 1..NQ {
+        entries[j * NQ..j * NQ + j].fill(0.0);
+    }
+    true
+}
+
+/// The space spanned by the rows of a matrix B (the fast rows of the multirate step) under a
+/// [`LockedSolver`]'s A: its inverse inertia `W = B·A⁻¹·Bᵀ` through one forward substitution
+/// (with A = L·Lᵀ it is `ZᵀZ` for `Z = L⁻¹Bᵀ`), and `Z` itself, with which
+/// [`RowSpace::solve_pair`] maps forces of that space back by the backward substitution alone.
+///
+/// Made empty by [`RowSpace::new`], then filled by [`RowSpace::span`] where the caller keeps it:
+/// the space is 3.5 KB, and returned from a call it cost a copy a step (docs/model.md §8.5).
 pub(crate) struct RowSpace<'a, const R: usize> {
     solver: &'a LockedSolver,
     z: nalgebra::SMatrix<f64, NQ, R>,
@@ -658,7 +696,8 @@ mod tests {
             }
 
             let b = nalgebra::SMatrix::<f64, 3, NQ>::from_fn(|_, _| rng.random_range(-1.0..1.0));
-            let space = solver.row_space(&b, &[true, false, true]);
+            let mut space = RowSpace::new(&solver);
+            space.span(&b, &[true, false, true]);
             let f = nalgebra::SVector::<f64, 3>::new(0.7, 0.0, -1.3);
             let g = nalgebra::SVector::<f64, 3>::new(-0.2, 0.0, 2.1);
             let (dense_f, dense_g) = (
@@ -687,5 +726,28 @@ mod tests {
         let mut not_pd = MatQ::identity();
         not_pd[(4, 4)] = -1.0;
         assert!(LockedSolver::new(not_pd, LOCKED).is_none());
+    }
+
+    /// The factorisation in place is nalgebra's Cholesky to the bit (the walks' bit-identity
+    /// rests on it), and fails where nalgebra's does: a zero, negative or NaN pivot.
+    #[test]
+    fn factor_in_place_is_nalgebras_cholesky_bit_for_bit() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..500 {
+            let a = spd(&mut rng);
+            let mut l = a;
+            assert!(factor_in_place(&mut l));
+            assert_eq!(l, a.cholesky().expect("positive definite").unpack());
+        }
+        for bad in [0.0, -1e-3, f64::NAN] {
+            let mut a = spd(&mut rng);
+            // Column 6's pivot after the elimination of the columns before it is its Schur
+            // complement; a diagonal of `bad` minus nothing makes it `bad`.
+            a.row_mut(6).fill(0.0);
+            a.column_mut(6).fill(0.0);
+            a[(6, 6)] = bad;
+            assert!(a.cholesky().is_none());
+            assert!(!factor_in_place(&mut a), "pivot {bad}");
+        }
     }
 }

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use super::dynamics::{
     derivative, limit_torque, locked_coordinates, q_of, qd_of, Evaluation, LockedSolver, Plant,
-    StateVec, ACT, LCE, LIMITED, NM, QD,
+    RowSpace, StateVec, ACT, LCE, LIMITED, NM, QD,
 };
 use crate::body::{coord, HipFrame, Leg, MatQ, Point, VecQ, NQ};
 use crate::contact::{vertical_spring_damper, ContactPoint, Friction, FrictionTrigger, Ground};
@@ -160,23 +160,16 @@ fn rk4(
     Some(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
 }
 
-/// `A = M + h·D + h²·K` with the diagonal implicit damping and stiffness of the evaluation, and
-/// the matching right-hand side correction `−h²·K·q̇`.
-fn implicit_operator(
-    plant: &Plant,
-    h: f64,
-    mass: &MatQ,
-    damping: &VecQ,
-    stiffness: &VecQ,
-    qd: &VecQ,
-) -> Option<(LockedSolver, VecQ)> {
-    let mut a = *mass;
+/// `a ← A = M + h·D + h²·K` (`a` holding M) with the diagonal implicit damping and stiffness of
+/// the evaluation; returns the matching right-hand side correction `−h²·K·q̇`. The operator is
+/// built where the solver then factors it (a returned matrix or solver cost a copy each).
+fn add_implicit_terms(h: f64, a: &mut MatQ, damping: &VecQ, stiffness: &VecQ, qd: &VecQ) -> VecQ {
     let mut correction = VecQ::zeros();
     for c in 0..NQ {
         a[(c, c)] += h * damping[c] + h * h * stiffness[c];
         correction[c] = -h * h * stiffness[c] * qd[c];
     }
-    Some((LockedSolver::new(a, locked_coordinates(plant))?, correction))
+    correction
 }
 
 fn semi_implicit_euler(
@@ -187,8 +180,9 @@ fn semi_implicit_euler(
     stim: &[f64; NM],
 ) -> Option<StateVec> {
     let qd = qd_of(x);
-    let (solver, correction) =
-        implicit_operator(plant, h, &ev.mass, &ev.damping, &ev.stiffness, &qd)?;
+    let mut a = ev.mass;
+    let correction = add_implicit_terms(h, &mut a, &ev.damping, &ev.stiffness, &qd);
+    let solver = LockedSolver::new(a, locked_coordinates(plant))?;
     let qd_new = qd + solver.solve(h * ev.force + correction);
     let mut y = *x;
     y.fixed_rows_mut::<NQ>(QD).copy_from(&qd_new);
@@ -263,14 +257,16 @@ fn multirate(
     for (k, p) in Point::CONTACTS.iter().enumerate() {
         slow_force -= ev.kin.jac(*p).transpose() * ev.contact_force[k];
     }
-    let (solver, correction) = implicit_operator(
-        plant,
+    let mut a = ev.mass;
+    frame.congruence_in_place(&mut a);
+    let correction = add_implicit_terms(
         h,
-        &frame.congruence(&ev.mass),
+        &mut a,
         &(ev.damping - ev.limit.damping - ev.sheet.damping),
         &(ev.stiffness - ev.limit.stiffness - ev.sheet.stiffness),
         &zd,
-    )?;
+    );
+    let solver = LockedSolver::new(a, locked_coordinates(plant))?;
     let slow_rhs = h * in_z(&slow_force) + correction;
     let mut y = *x;
     let mut dv_free;
@@ -337,7 +333,8 @@ fn multirate(
     });
     // Fast-space inverse inertia G A⁻¹ Gᵀ (the inactive rows of G are zero, and so are those
     // of W and of the kicks: the dense product W·f below needs no row list).
-    let fast = solver.row_space(&gm, &active_rows);
+    let mut fast = RowSpace::new(&solver);
+    fast.span(&gm, &active_rows);
     let w = &fast.w;
 
     // Fast substeps (semi-implicit Euler in fast space, events at substep boundaries), fewer
