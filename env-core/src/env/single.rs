@@ -17,7 +17,7 @@ use crate::metrics::{
     collision_angles, ip_r2, margin_of_stability, CollisionWeighting, IpMethod, MosOptions,
 };
 use crate::params::{Model, ReflexParams};
-use crate::sim::dynamics::NM;
+use crate::sim::dynamics::{Evaluation, NM};
 use crate::sim::{FallReason, SimOptions, Status, StepDownAt, Terrain, Walker};
 
 /// Why an episode ended (0 = it did not).
@@ -210,6 +210,9 @@ pub struct Env {
     episode_return: f64,
     task: TaskState,
     action: ActionState,
+    /// The evaluation of each step's end state (observation, reward, gait tracking), kept across
+    /// steps so that its ~6 KB are filled in place ([`Env::evaluate`]).
+    evaluation: Option<Box<Evaluation>>,
 }
 
 impl Env {
@@ -237,6 +240,7 @@ impl Env {
             episode_return: 0.0,
             task: TaskState::default(),
             action: ActionState::default(),
+            evaluation: None,
         }
     }
 
@@ -295,6 +299,7 @@ impl Env {
         let ev = self.evaluate();
         self.track_task(&ev, None);
         self.write_obs(&ev, obs);
+        self.evaluation = Some(ev);
         Ok(())
     }
 
@@ -434,6 +439,7 @@ impl Env {
             self.stats.task_metric = self.task_metric(true);
         }
         self.write_obs(&ev, obs);
+        self.evaluation = Some(ev);
 
         let s = &self.spec.spec;
         let mut terms = [0.0; RewardTerm::COUNT];
@@ -554,16 +560,20 @@ impl Env {
         self.task.next_push = Some(self.draw_push(now));
     }
 
-    /// One evaluation of the walker's current state.
-    fn evaluate(&self) -> crate::sim::dynamics::Evaluation {
+    /// The evaluation of the walker's current state, in the env's buffer (taken out so that the
+    /// step may borrow the env beside it; the caller puts it back in `self.evaluation`).
+    fn evaluate(&mut self) -> Box<Evaluation> {
+        let mut ev = self.evaluation.take().unwrap_or_default();
         let w = self.walker.as_ref().expect("evaluate after reset");
         let s = w.state();
-        w.plant().evaluate(&s.x, &s.ground, &s.contacts)
+        w.plant()
+            .evaluate_into(&s.x, &s.ground, &s.contacts, &mut ev);
+        ev
     }
 
     /// Update the task's window speed and metric after a step (or at reset: `stride` None and
     /// the window started).
-    fn track_task(&mut self, ev: &crate::sim::dynamics::Evaluation, stride_r2: Option<f64>) {
+    fn track_task(&mut self, ev: &Evaluation, stride_r2: Option<f64>) {
         let w = self.walker.as_ref().expect("walker exists after reset");
         let (com, com_vel) = w.plant().skeleton.com(&ev.kin);
         let now = w.state().time;
@@ -648,7 +658,7 @@ impl Env {
     }
 
     /// Write the observation of the current state from its evaluation.
-    fn write_obs(&self, ev: &crate::sim::dynamics::Evaluation, obs: &mut [f32]) {
+    fn write_obs(&self, ev: &Evaluation, obs: &mut [f32]) {
         let w = self.walker.as_ref().expect("observe after reset");
         let t = &self.task;
         let (distance, drop) = match t.edge {
@@ -670,7 +680,7 @@ impl Env {
     }
 
     /// Collect stride samples; on a completed stride return its (R², IP height).
-    fn track_gait(&mut self, ev: &crate::sim::dynamics::Evaluation, vx: f64) -> Option<(f64, f64)> {
+    fn track_gait(&mut self, ev: &Evaluation, vx: f64) -> Option<(f64, f64)> {
         let w = self.walker.as_ref().expect("walker exists after reset");
         self.speed_sum += vx;
         self.stats.mean_speed = self.speed_sum / self.steps as f64;

@@ -232,10 +232,22 @@ impl Plant {
         contacts: &[ContactPoint; 4],
     ) -> Evaluation {
         let mut ev = Evaluation::default();
+        self.evaluate_into(x, ground, contacts, &mut ev);
+        ev
+    }
+
+    /// [`Plant::evaluate`] into `ev` (every field overwritten): for a caller that evaluates at
+    /// every step and keeps the ~6 KB buffer (the env, for its observation and reward).
+    pub fn evaluate_into(
+        &self,
+        x: &StateVec,
+        ground: &Ground,
+        contacts: &[ContactPoint; 4],
+        ev: &mut Evaluation,
+    ) {
         self.skeleton
             .kinematics_into(&q_of(x), &qd_of(x), &mut ev.kin);
-        self.complete_evaluation(x, ground, contacts, &mut ev);
-        ev
+        self.complete_evaluation(x, ground, contacts, ev);
     }
 
     /// [`Plant::evaluate`] in place: `ev.kin` already holds the kinematics at `x` (a walker needs
