@@ -379,11 +379,12 @@ impl Plant {
 /// Cholesky factor of a generalised matrix with some coordinates held at zero (their rows and
 /// columns replaced by the identity, their right-hand sides zeroed).
 ///
-/// nalgebra factors; the triangular substitutions are written out here for one reason: each is a
-/// chain of eleven dependent steps, and nalgebra's divide by the diagonal at every step, which
-/// put a divider latency on the chain (the substitutions took about a seventh of the default
-/// scheme's wall time). The solver keeps the inverses of the diagonal and multiplies by them
-/// instead: 1.08 times the default's real-time factor (docs/model.md §8.5).
+/// The factor is nalgebra's, computed in place ([`factor_in_place`]). The triangular
+/// substitutions are written out here for one reason: each is a chain of eleven dependent steps,
+/// and nalgebra's divide by the diagonal at every step, which put a divider latency on the chain
+/// (the substitutions took about a seventh of the default scheme's wall time). The solver keeps
+/// the inverses of the diagonal and multiplies by them instead: 1.08 times the default's
+/// real-time factor (docs/model.md §8.5).
 pub(crate) struct LockedSolver {
     /// The lower factor L of A = L·Lᵀ (the upper triangle is zero).
     l: MatQ,
