@@ -395,7 +395,6 @@ pub(crate) struct LockedSolver {
 
 impl LockedSolver {
     /// Factor `a`; `None` if it is not positive definite.
-    #[inline]
     pub(crate) fn new(mut a: MatQ, locked: &'static [usize]) -> Option<Self> {
         for &c in locked {
             a.row_mut(c).fill(0.0);
@@ -471,43 +470,6 @@ impl LockedSolver {
     }
 }
 
-impl<'a, const R: usize> RowSpace<'a, R> {
-    /// The empty space of `solver` (no row yet).
-    pub(crate) fn new(solver: &'a LockedSolver) -> Self {
-        Self {
-            solver,
-            z: nalgebra::SMatrix::zeros(),
-            w: nalgebra::SMatrix::zeros(),
-            active: [0; R],
-            n: 0,
-        }
-    }
-
-    /// Span the rows of `b` marked in `rows`; only those may be nonzero, and the substitutions
-    /// and products run over them alone (the others would give exact zeros). Once per space:
-    /// it adds to the empty space of [`RowSpace::new`].
-    pub(crate) fn span(&mut self, b: &nalgebra::SMatrix<f64, R, NQ>, rows: &[bool; R]) {
-        debug_assert_eq!(self.n, 0, "a row space is spanned once");
-        let (solver, space) = (self.solver, self);
-        for r in (0..R).filter(|r| rows[*r]) {
-            let mut column = b.row(r).transpose();
-            solver.zero_locked(&mut column);
-            solver.forward(&mut column);
-            space.z.set_column(r, &column);
-            space.active[space.n] = r;
-            space.n += 1;
-        }
-        let (z, w, active) = (&space.z, &mut space.w, &space.active[..space.n]);
-        for (i, &r) in active.iter().enumerate() {
-            for &c in &active[..=i] {
-                let v = z.column(r).dot(&z.column(c));
-                w[(r, c)] = v;
-                w[(c, r)] = v;
-            }
-        }
-    }
-}
-
 /// `a ← L` of `a = L·Lᵀ` (the upper triangle zeroed); false if `a` is not positive definite.
 ///
 /// nalgebra's `Cholesky::new`, operation for operation (left-looking: column j loses
@@ -559,7 +521,42 @@ pub(crate) struct RowSpace<'a, const R: usize> {
     n: usize,
 }
 
-impl<const R: usize> RowSpace<'_, R> {
+impl<'a, const R: usize> RowSpace<'a, R> {
+    /// The empty space of `solver` (no row yet).
+    pub(crate) fn new(solver: &'a LockedSolver) -> Self {
+        Self {
+            solver,
+            z: nalgebra::SMatrix::zeros(),
+            w: nalgebra::SMatrix::zeros(),
+            active: [0; R],
+            n: 0,
+        }
+    }
+
+    /// Span the rows of `b` marked in `rows`; only those may be nonzero, and the substitutions
+    /// and products run over them alone (the others would give exact zeros). Once per space:
+    /// it adds to the empty space of [`RowSpace::new`].
+    pub(crate) fn span(&mut self, b: &nalgebra::SMatrix<f64, R, NQ>, rows: &[bool; R]) {
+        debug_assert_eq!(self.n, 0, "a row space is spanned once");
+        let (solver, space) = (self.solver, self);
+        for r in (0..R).filter(|r| rows[*r]) {
+            let mut column = b.row(r).transpose();
+            solver.zero_locked(&mut column);
+            solver.forward(&mut column);
+            space.z.set_column(r, &column);
+            space.active[space.n] = r;
+            space.n += 1;
+        }
+        let (z, w, active) = (&space.z, &mut space.w, &space.active[..space.n]);
+        for (i, &r) in active.iter().enumerate() {
+            for &c in &active[..=i] {
+                let v = z.column(r).dot(&z.column(c));
+                w[(r, c)] = v;
+                w[(c, r)] = v;
+            }
+        }
+    }
+
     /// `W·f`, column by column over the active columns alone: the others are zero, and so is
     /// their share of the dense product (the multirate substeps take this product once per
     /// substep, with about half of the columns active in a walk). The columns are added in the
