@@ -7,7 +7,9 @@
 //! and stride time of the walker's summary (relative), R² of estimator A and the collision
 //! fraction of the gait metrics (absolute; docs/metrics.md §2-§3). The same walks decide the
 //! fidelity gates of docs/model.md §8.5. Then a [`BatchEnv`] of [`BATCH_ENVS`] envs steps on one
-//! and on two threads (best of `repeats` runs each, alternating). Instruction counts are left
+//! and on two threads (best of `repeats` runs each, alternating). The two-thread figure needs two
+//! free cores: pinned to one (`taskset -c 1 vpp bench`, the way to steady the single-thread
+//! figures), both threads share it and the ratio means nothing. Instruction counts are left
 //! to callgrind (the command is in docs/model.md §8.5): hardware counters are not available on
 //! every machine.
 
@@ -36,7 +38,10 @@ pub struct BenchOptions {
     /// Unrecorded walks per scheme for the real-time factor, and batch runs per thread count
     /// (the best counts).
     pub repeats: usize,
-    /// Control steps of the batch measurement per thread count.
+    /// Control steps of the batch measurement per thread count. 1000 by default: the two-thread
+    /// run of 100 steps lasted about 60 ms, short enough for thread wake-ups and the machine's
+    /// noise to decide it (1.35x-1.80x over 1 thread, where 1000 steps gave 1.85x-1.86x on the
+    /// same machine in the same hour, docs/model.md §8.5).
     pub batch_steps: usize,
 }
 
@@ -45,7 +50,7 @@ impl Default for BenchOptions {
         Self {
             seconds: 20.0,
             repeats: 3,
-            batch_steps: 100,
+            batch_steps: 1000,
         }
     }
 }
