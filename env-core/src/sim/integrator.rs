@@ -331,8 +331,9 @@ fn multirate(
         r if r < SHEET_ROWS => limit_active[r - LIMIT_ROWS],
         _ => sheets,
     });
-    // Fast-space inverse inertia G A⁻¹ Gᵀ (the inactive rows of G are zero, and so are those
-    // of W and of the kicks: the dense product W·f below needs no row list).
+    // Fast-space inverse inertia G A⁻¹ Gᵀ. The inactive rows of G are zero, and so are those
+    // of W and of the kicks, so the substeps' velocity changes stay zero there; W·f runs over
+    // the active columns alone (RowSpace::inverse_inertia_times).
     let mut fast = RowSpace::new(&solver);
     fast.span(&gm, &active_rows);
     let w = &fast.w;
