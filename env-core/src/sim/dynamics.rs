@@ -509,25 +509,41 @@ fn factor_in_place(a: &mut MatQ) -> bool {
 /// (with A = L·Lᵀ it is `ZᵀZ` for `Z = L⁻¹Bᵀ`), and `Z` itself, with which
 /// [`RowSpace::solve_pair`] maps forces of that space back by the backward substitution alone.
 ///
-/// Made empty by [`RowSpace::new`], then filled by [`RowSpace::span`] where the caller keeps it:
-/// the space is 3.5 KB, and returned from a call it cost a copy a step (docs/model.md §8.5).
+/// Made empty by [`RowSpace::new`] on a [`RowSpaceStorage`] the caller keeps from step to
+/// step, then filled by [`RowSpace::span`].
 pub(crate) struct RowSpace<'a, const R: usize> {
     solver: &'a LockedSolver,
-    z: nalgebra::SMatrix<f64, NQ, R>,
-    /// The inverse inertia `B·A⁻¹·Bᵀ` of the space (zero outside the active rows).
-    pub(crate) w: nalgebra::SMatrix<f64, R, R>,
+    storage: &'a mut RowSpaceStorage<R>,
     /// The active rows, in order (the first `n`).
     active: [usize; R],
     n: usize,
 }
 
-impl<'a, const R: usize> RowSpace<'a, R> {
-    /// The empty space of `solver` (no row yet).
-    pub(crate) fn new(solver: &'a LockedSolver) -> Self {
+/// The 3.5 KB of `Z` and `W` behind a [`RowSpace`], kept by the walker from step to step.
+/// A space writes its active columns whole and reads nothing else, so the columns of rows
+/// that were active in an earlier step may hold that step's values: zeroing the whole storage
+/// every step cost 3 % of the default scheme's time (docs/model.md §8.5).
+#[derive(Clone, Debug)]
+pub struct RowSpaceStorage<const R: usize> {
+    z: nalgebra::SMatrix<f64, NQ, R>,
+    w: nalgebra::SMatrix<f64, R, R>,
+}
+
+impl<const R: usize> Default for RowSpaceStorage<R> {
+    fn default() -> Self {
         Self {
-            solver,
             z: nalgebra::SMatrix::zeros(),
             w: nalgebra::SMatrix::zeros(),
+        }
+    }
+}
+
+impl<'a, const R: usize> RowSpace<'a, R> {
+    /// The empty space of `solver` (no row yet) on `storage`, whatever it holds.
+    pub(crate) fn new(solver: &'a LockedSolver, storage: &'a mut RowSpaceStorage<R>) -> Self {
+        Self {
+            solver,
+            storage,
             active: [0; R],
             n: 0,
         }
@@ -535,7 +551,8 @@ impl<'a, const R: usize> RowSpace<'a, R> {
 
     /// Span the rows of `b` marked in `rows`; only those may be nonzero, and the substitutions
     /// and products run over them alone (the others would give exact zeros). Once per space:
-    /// it adds to the empty space of [`RowSpace::new`].
+    /// it adds to the empty space of [`RowSpace::new`]. Each active column of `Z` and `W` is
+    /// written whole, `W`'s with zeros in the inactive rows.
     pub(crate) fn span(&mut self, b: &nalgebra::SMatrix<f64, R, NQ>, rows: &[bool; R]) {
         debug_assert_eq!(self.n, 0, "a row space is spanned once");
         let (solver, space) = (self.solver, self);
@@ -543,11 +560,16 @@ impl<'a, const R: usize> RowSpace<'a, R> {
             let mut column = b.row(r).transpose();
             solver.zero_locked(&mut column);
             solver.forward(&mut column);
-            space.z.set_column(r, &column);
+            space.storage.z.set_column(r, &column);
+            space.storage.w.column_mut(r).fill(0.0);
             space.active[space.n] = r;
             space.n += 1;
         }
-        let (z, w, active) = (&space.z, &mut space.w, &space.active[..space.n]);
+        let (z, w, active) = (
+            &space.storage.z,
+            &mut space.storage.w,
+            &space.active[..space.n],
+        );
         for (i, &r) in active.iter().enumerate() {
             for &c in &active[..=i] {
                 let v = z.column(r).dot(&z.column(c));
@@ -555,6 +577,24 @@ impl<'a, const R: usize> RowSpace<'a, R> {
                 w[(c, r)] = v;
             }
         }
+    }
+
+    /// Entry `(r, c)` of the inverse inertia `W` for an active column `c`.
+    pub(crate) fn inverse_inertia(&self, r: usize, c: usize) -> f64 {
+        debug_assert!(
+            self.active[..self.n].contains(&c),
+            "column {c} is not active"
+        );
+        self.storage.w[(r, c)]
+    }
+
+    /// Column `c` of the inverse inertia `W`, zero outside the active rows, for an active `c`.
+    pub(crate) fn inverse_inertia_column(&self, c: usize) -> nalgebra::SVectorView<'_, f64, R> {
+        debug_assert!(
+            self.active[..self.n].contains(&c),
+            "column {c} is not active"
+        );
+        self.storage.w.column(c)
     }
 
     /// `W·f`, column by column over the active columns alone: the others are zero, and so is
@@ -565,11 +605,11 @@ impl<'a, const R: usize> RowSpace<'a, R> {
         &self,
         f: &nalgebra::SVector<f64, R>,
     ) -> nalgebra::SVector<f64, R> {
-        self.active_columns_times(&self.w, f)
+        self.active_columns_times(&self.storage.w, f)
     }
 
-    /// `m·f` for a matrix whose columns outside the active rows are zero (`W`, `Z`), over the
-    /// active columns alone, in the dense product's order.
+    /// `m·f` for `W` or `Z`, over the active columns alone (the others are zero in the space,
+    /// whatever the storage holds), in the dense product's order.
     fn active_columns_times<const D: usize>(
         &self,
         m: &nalgebra::SMatrix<f64, D, R>,
@@ -591,8 +631,8 @@ impl<'a, const R: usize> RowSpace<'a, R> {
         g: &nalgebra::SVector<f64, R>,
     ) -> (VecQ, VecQ) {
         let mut x = [
-            self.active_columns_times(&self.z, f),
-            self.active_columns_times(&self.z, g),
+            self.active_columns_times(&self.storage.z, f),
+            self.active_columns_times(&self.storage.z, g),
         ];
         self.solver.backward_each(&mut x);
         let [a, b] = x;
@@ -706,7 +746,12 @@ mod tests {
             }
 
             let b = nalgebra::SMatrix::<f64, 3, NQ>::from_fn(|_, _| rng.random_range(-1.0..1.0));
-            let mut space = RowSpace::new(&solver);
+            // Storage left by another step: the space must read only what it writes.
+            let mut storage = RowSpaceStorage::<3> {
+                z: nalgebra::SMatrix::repeat(f64::NAN),
+                w: nalgebra::SMatrix::repeat(f64::NAN),
+            };
+            let mut space = RowSpace::new(&solver, &mut storage);
             space.span(&b, &[true, false, true]);
             let f = nalgebra::SVector::<f64, 3>::new(0.7, 0.0, -1.3);
             let g = nalgebra::SVector::<f64, 3>::new(-0.2, 0.0, 2.1);
@@ -730,8 +775,17 @@ mod tests {
             );
             let columns: Vec<VecQ> = (0..NQ).map(|c| solver.solve(VecQ::ith(c, 1.0))).collect();
             let w = b * MatQ::from_columns(&columns) * b.transpose();
-            assert!((space.w[(2, 0)] - w[(2, 0)]).abs() <= 1e-9 * (1.0 + w[(2, 0)].abs()));
-            assert_eq!(space.w[(1, 1)], 0.0);
+            let w_space =
+                space.inverse_inertia_times(&nalgebra::SVector::<f64, 3>::new(1.0, 0.0, 1.0));
+            for r in [0, 2] {
+                let dense = w[(r, 0)] + w[(r, 2)];
+                assert!((w_space[r] - dense).abs() <= 1e-9 * (1.0 + dense.abs()));
+            }
+            assert_eq!(w_space[1], 0.0);
+            assert_eq!(space.inverse_inertia_column(0)[1], 0.0);
+            assert!(
+                (space.inverse_inertia(2, 0) - w[(2, 0)]).abs() <= 1e-9 * (1.0 + w[(2, 0)].abs())
+            );
         }
         let mut not_pd = MatQ::identity();
         not_pd[(4, 4)] = -1.0;

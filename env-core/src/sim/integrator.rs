@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use super::dynamics::{
     derivative, limit_torque, locked_coordinates, q_of, qd_of, Evaluation, LockedSolver, Plant,
-    RowSpace, StateVec, ACT, LCE, LIMITED, NM, QD,
+    RowSpace, RowSpaceStorage, StateVec, ACT, LCE, LIMITED, NM, QD,
 };
 use crate::body::{coord, HipFrame, Leg, MatQ, Point, VecQ, NQ};
 use crate::contact::{vertical_spring_damper, ContactPoint, Friction, FrictionTrigger, Ground};
@@ -105,6 +105,14 @@ pub struct StepInputs<'a> {
     pub trigger: FrictionTrigger,
 }
 
+/// Buffers a scheme reuses from step to step. Not state: a step writes everything of them it
+/// reads, so any workspace gives the same step.
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    /// The multirate step's fast rows ([`RowSpace`]).
+    fast: RowSpaceStorage<NF>,
+}
+
 /// Advance the continuous state by one step `h` from the evaluation `ev0` at `x`.
 /// `None` if a mass matrix was not positive definite.
 pub fn integrate(
@@ -114,6 +122,7 @@ pub fn integrate(
     x: &StateVec,
     ev0: &Evaluation,
     inputs: &mut StepInputs,
+    workspace: &mut Workspace,
 ) -> Option<StateVec> {
     match scheme {
         Scheme::SemiImplicitEuler => semi_implicit_euler(plant, h, x, ev0, inputs.stimulation),
@@ -125,14 +134,15 @@ pub fn integrate(
         } => multirate(
             plant,
             h,
-            ContactClock {
+            Clocks {
                 substeps: substeps.max(1),
                 quiet_substeps: quiet_substeps.unwrap_or(substeps).max(1),
+                muscle_substeps: muscle_substeps.max(1),
             },
-            muscle_substeps.max(1),
             x,
             ev0,
             inputs,
+            workspace,
         ),
     }
 }
@@ -222,21 +232,23 @@ const LIMIT_ROWS: usize = 8;
 const SHEET_ROWS: usize = LIMIT_ROWS + 6;
 type Fast = SVector<f64, NF>;
 
-/// Contact substeps per macro step: `substeps` in general, `quiet_substeps` in a quiet one.
+/// The multirate step's substep counts per macro step: contact substeps (`substeps` in
+/// general, `quiet_substeps` in a quiet one) and muscle substeps.
 #[derive(Clone, Copy)]
-struct ContactClock {
+struct Clocks {
     substeps: u32,
     quiet_substeps: u32,
+    muscle_substeps: u32,
 }
 
 fn multirate(
     plant: &Plant,
     h: f64,
-    clock: ContactClock,
-    muscle_substeps: u32,
+    clock: Clocks,
     x: &StateVec,
     ev: &Evaluation,
     inputs: &mut StepInputs,
+    workspace: &mut Workspace,
 ) -> Option<StateVec> {
     let g = &plant.model.ground;
     let limits = &plant.model.limits;
@@ -270,7 +282,7 @@ fn multirate(
     let slow_rhs = h * in_z(&slow_force) + correction;
     let mut y = *x;
     let mut dv_free;
-    if muscle_substeps == 1 {
+    if clock.muscle_substeps == 1 {
         // One muscle step per macro step: the fibres step as in semi-implicit Euler and the
         // tendon forces stay at their start values, so no MTU length path is needed.
         dv_free = solver.solve(slow_rhs);
@@ -285,7 +297,7 @@ fn multirate(
         let mean_force_change = muscles_substepped(
             plant,
             h,
-            muscle_substeps,
+            clock.muscle_substeps,
             x,
             &z_pred,
             ev,
@@ -334,9 +346,8 @@ fn multirate(
     // Fast-space inverse inertia G A⁻¹ Gᵀ. The inactive rows of G are zero, and so are those
     // of W and of the kicks, so the substeps' velocity changes stay zero there; W·f runs over
     // the active columns alone (RowSpace::inverse_inertia_times).
-    let mut fast = RowSpace::new(&solver);
+    let mut fast = RowSpace::new(&solver, &mut workspace.fast);
     fast.span(&gm, &active_rows);
-    let w = &fast.w;
 
     // Fast substeps (semi-implicit Euler in fast space, events at substep boundaries), fewer
     // when no contact event is near.
@@ -390,7 +401,7 @@ fn multirate(
         // start would swing the contact velocity by ~1 cm/s against a law with v_max = 3 cm/s.
         let mut du = hs * fast.inverse_inertia_times(&f) + kick_per_substep;
         let free_vy: [f64; 4] = core::array::from_fn(|k| vel[k].y + du[2 * k + 1] + hs * bias[k].y);
-        damped.apply(w, hs, &free_vy, &mut f, &mut du)?;
+        damped.apply(&fast, hs, &free_vy, &mut f, &mut du)?;
         impulse += hs * f;
         position_impulse += (hs * (h - f64::from(j) * hs)) * f;
         for k in (0..4).filter(|k| contact_active[*k]) {
@@ -452,7 +463,7 @@ impl DampedRows {
     /// `None` if the system is singular (it is not for a positive definite W).
     fn apply(
         &mut self,
-        w: &SMatrix<f64, NF, NF>,
+        fast: &RowSpace<NF>,
         hs: f64,
         free_vy: &[f64; 4],
         f: &mut Fast,
@@ -466,14 +477,14 @@ impl DampedRows {
             for (i, &pi) in points.iter().enumerate() {
                 v[i] = free_vy[pi];
                 for (j, &pj) in points.iter().enumerate() {
-                    m[i][j] = hs * w[(row(pi), row(pj))] * self.damping[j];
+                    m[i][j] = hs * fast.inverse_inertia(row(pi), row(pj)) * self.damping[j];
                 }
                 m[i][i] += 1.0;
             }
             solve_unpivoted(self.n, &mut m, &mut v)?;
             if let Some(i) = (0..self.n).find(|&i| f[row(self.point[i])] < self.damping[i] * v[i]) {
                 let r = row(self.point[i]);
-                *du -= hs * w.column(r) * f[r];
+                *du -= hs * fast.inverse_inertia_column(r) * f[r];
                 f[r] = 0.0;
                 self.remove(i);
                 continue;
@@ -482,7 +493,7 @@ impl DampedRows {
                 let r = row(self.point[i]);
                 let damping_force = -self.damping[i] * vi;
                 f[r] += damping_force;
-                *du += hs * w.column(r) * damping_force;
+                *du += hs * fast.inverse_inertia_column(r) * damping_force;
             }
             return Some(());
         }

@@ -472,9 +472,16 @@ pub struct Walker {
     /// The reflex controller's parameters: an input, initially the model's (see the module doc).
     reflex: ReflexParams,
     state: State,
-    /// The buffer each step's evaluation is written into (not state: every step overwrites
-    /// it before reading). Boxed, so that taking it out for a step moves a pointer.
-    evaluation: Option<Box<Evaluation>>,
+    /// What each step writes before it reads (not state): its evaluation and the integrator's
+    /// workspace. Boxed, so that taking them out for a step moves a pointer.
+    buffers: Option<Box<StepBuffers>>,
+}
+
+/// A [`Walker`]'s buffers of one step.
+#[derive(Clone, Debug, Default)]
+struct StepBuffers {
+    evaluation: Evaluation,
+    integrator: integrator::Workspace,
 }
 
 impl Walker {
@@ -526,7 +533,7 @@ impl Walker {
             plant,
             options,
             state,
-            evaluation: None,
+            buffers: None,
         })
     }
 
@@ -625,19 +632,23 @@ impl Walker {
     }
 
     fn step(&mut self, hook: Option<&mut StimulationFn<'_>>) -> Result<(), FallReason> {
-        // The buffer leaves the walker for the step (a pointer move), so that the step may
+        // The buffers leave the walker for the step (a pointer move), so that the step may
         // borrow both.
-        let mut ev = self.evaluation.take().unwrap_or_default();
-        let result = self.step_with(&mut ev, hook);
-        self.evaluation = Some(ev);
+        let mut buffers = self.buffers.take().unwrap_or_default();
+        let result = self.step_with(&mut buffers, hook);
+        self.buffers = Some(buffers);
         result
     }
 
     fn step_with(
         &mut self,
-        ev: &mut Evaluation,
+        buffers: &mut StepBuffers,
         hook: Option<&mut StimulationFn<'_>>,
     ) -> Result<(), FallReason> {
+        let StepBuffers {
+            evaluation: ev,
+            integrator: workspace,
+        } = buffers;
         let h = self.options.step;
         let x = self.state.x;
         self.plant
@@ -684,8 +695,16 @@ impl Walker {
             stimulation: &self.state.stimulation,
             trigger: self.options.friction_trigger,
         };
-        let next = integrator::integrate(&self.plant, self.options.scheme, h, &x, ev, &mut inputs)
-            .ok_or_else(FallReason::not_positive_definite)?;
+        let next = integrator::integrate(
+            &self.plant,
+            self.options.scheme,
+            h,
+            &x,
+            ev,
+            &mut inputs,
+            workspace,
+        )
+        .ok_or_else(FallReason::not_positive_definite)?;
         // Over the slice: nalgebra's own element iterator does not unroll (1.2 % of a step).
         if let Some(component) = next.as_slice().iter().position(|v| !v.is_finite()) {
             return Err(FallReason::Diverged {
