@@ -521,10 +521,11 @@ pub(crate) struct RowSpace<'a, const R: usize> {
 
 /// The 3.5 KB of `Z` and `W` behind a [`RowSpace`], kept by the walker from step to step.
 /// A space writes its active columns whole and reads nothing else, so the columns of rows
-/// that were active in an earlier step may hold that step's values: zeroing the whole storage
-/// every step cost 3 % of the default scheme's time (docs/model.md §8.5).
+/// that were active in an earlier step may hold that step's values. Zeroing the whole storage
+/// every step was 3 % of the default scheme's wall time (`memset` in a profile); keeping it
+/// bought 2.2 % (docs/model.md §8.5).
 #[derive(Clone, Debug)]
-pub struct RowSpaceStorage<const R: usize> {
+pub(crate) struct RowSpaceStorage<const R: usize> {
     z: nalgebra::SMatrix<f64, NQ, R>,
     w: nalgebra::SMatrix<f64, R, R>,
 }
