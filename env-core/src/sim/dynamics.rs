@@ -582,20 +582,23 @@ impl<'a, const R: usize> RowSpace<'a, R> {
 
     /// Entry `(r, c)` of the inverse inertia `W` for an active column `c`.
     pub(crate) fn inverse_inertia(&self, r: usize, c: usize) -> f64 {
-        debug_assert!(
-            self.active[..self.n].contains(&c),
-            "column {c} is not active"
-        );
+        self.debug_assert_active(c);
         self.storage.w[(r, c)]
     }
 
     /// Column `c` of the inverse inertia `W`, zero outside the active rows, for an active `c`.
     pub(crate) fn inverse_inertia_column(&self, c: usize) -> nalgebra::SVectorView<'_, f64, R> {
+        self.debug_assert_active(c);
+        self.storage.w.column(c)
+    }
+
+    /// Only the active columns of the storage belong to this space; the others may hold an
+    /// earlier step's values.
+    fn debug_assert_active(&self, c: usize) {
         debug_assert!(
             self.active[..self.n].contains(&c),
             "column {c} is not active"
         );
-        self.storage.w.column(c)
     }
 
     /// `W·f`, column by column over the active columns alone: the others are zero, and so is
