@@ -11,6 +11,7 @@ use std::path::Path;
 use env_core::analysis::{
     simulate_with_metrics, stepdown, AnalysisOptions, Episode, StepDownOptions, StrideMetrics,
 };
+use env_core::sim::Scheme;
 use env_core::{Model, SimOptions};
 
 /// Relative gate on speed, step length and stride time.
@@ -39,28 +40,83 @@ fn committed(name: &str) -> Model {
 }
 
 /// The committed gaits under the default scheme: steady, the IP gaits' R² within 0.02 of their
-/// RK4 reference value, the non-IP gaits' within 10 % of it (their R² is the ratio of two nearly
-/// equal sums and moves by units with any change of integrator, docs/model.md §8.5). The RK4
-/// values are those of `vpp evaluate --params FILE --scheme rk4 --json` for the issue-4 gaits
-/// (results/README.md) and of the README's `vpp paper-table --scheme rk4` for the study's.
+/// RK4 reference value, the non-IP gaits' within 10 % of it. The RK4 values are those of `vpp
+/// evaluate --params FILE --scheme rk4 --json` for the issue-4 gaits (results/README.md) and of
+/// the README's `vpp paper-table --scheme rk4` for the study's.
+///
+/// A non-IP gait's R² is the ratio of two nearly equal sums and moves by units with any change
+/// of integrator (docs/model.md §8.5): under the default's six nearest clocks (one contact,
+/// quiet or muscle substep more or fewer) leg 7's single walks scatter from −16 % to +4 % of
+/// its RK4 value, so one walk inside 10 % is a draw. Their gate is the median of the default
+/// and those six walks, every one of them steady.
 #[test]
 fn committed_gaits_keep_their_character_under_the_default_scheme() {
     for (name, rk4_r2, tolerance) in [
         ("ip_gait.json", 0.9622, 0.02),
         ("study17/ip_125_best.json", 0.979, 0.02),
-        ("non_ip_gait.json", -102.15, 10.2),
-        ("study17/non_ip_leg7_best.json", -1002.523, 100.3),
     ] {
-        let episode = walk_model(committed(name), SimOptions::default());
-        let m = episode.metrics.as_ref().expect("metrics");
-        eprintln!("{name}: R² {:.4} (RK4 {rk4_r2}), steady {}", m.r2, m.steady);
-        assert!(!episode.summary.fell && m.steady, "{name} is not steady");
+        let r2 = steady_r2(name, SimOptions::default());
         assert!(
-            (m.r2 - rk4_r2).abs() <= tolerance,
-            "{name}: R² {} vs RK4 {rk4_r2}",
-            m.r2
+            (r2 - rk4_r2).abs() <= tolerance,
+            "{name}: R² {r2} vs RK4 {rk4_r2}"
         );
     }
+    for (name, rk4_r2) in [
+        ("non_ip_gait.json", -102.15),
+        ("study17/non_ip_leg7_best.json", -1002.523),
+    ] {
+        let mut r2: Vec<f64> = default_and_nearest_clocks()
+            .into_iter()
+            .map(|options| steady_r2(name, options))
+            .collect();
+        r2.sort_by(f64::total_cmp);
+        let median = r2[r2.len() / 2];
+        eprintln!("{name}: median R² {median:.4} of {r2:?}");
+        assert!(
+            (median - rk4_r2).abs() <= 0.1 * rk4_r2.abs(),
+            "{name}: median R² {median} vs RK4 {rk4_r2}"
+        );
+    }
+}
+
+/// R² of committed gait `name` walked under `options`, which must be steady.
+fn steady_r2(name: &str, options: SimOptions) -> f64 {
+    let scheme = options.scheme;
+    let episode = walk_model(committed(name), options);
+    let m = episode.metrics.as_ref().expect("metrics");
+    eprintln!("{name}: R² {:.4}, steady {} ({scheme:?})", m.r2, m.steady);
+    assert!(!episode.summary.fell && m.steady, "{name} is not steady");
+    m.r2
+}
+
+/// The default options and the six with one contact, quiet or muscle substep more or fewer.
+fn default_and_nearest_clocks() -> Vec<SimOptions> {
+    let default = SimOptions::default();
+    let Scheme::Multirate {
+        substeps,
+        muscle_substeps,
+        quiet_substeps: Some(quiet),
+    } = default.scheme
+    else {
+        panic!("the default is multirate with quiet steps")
+    };
+    let clocks = |substeps, muscle_substeps, quiet| SimOptions {
+        scheme: Scheme::Multirate {
+            substeps,
+            muscle_substeps,
+            quiet_substeps: Some(quiet),
+        },
+        ..SimOptions::default()
+    };
+    vec![
+        clocks(substeps, muscle_substeps, quiet),
+        clocks(substeps - 1, muscle_substeps, quiet),
+        clocks(substeps + 1, muscle_substeps, quiet),
+        clocks(substeps, muscle_substeps - 1, quiet),
+        clocks(substeps, muscle_substeps + 1, quiet),
+        clocks(substeps, muscle_substeps, quiet - 1),
+        clocks(substeps, muscle_substeps, quiet + 1),
+    ]
 }
 
 /// The step-down protocol (1 cm steps) finds under the default scheme what it found when the
