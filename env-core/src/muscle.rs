@@ -335,6 +335,21 @@ pub fn contractions<const N: usize>(
     force: &mut [f64; N],
     rate: &mut [f64; N],
 ) {
+    contractions_with(laws, activation, l_ce, l_mtu, force, rate, |_, e| e.exp());
+}
+
+/// [`contractions`] with the force-length factor of MTU `k` and exponent `e` given by
+/// `force_length(k, e)` in place of `e.exp()`: the muscle substeps take it from a
+/// [`ForceLengthSeries`].
+pub fn contractions_with<const N: usize>(
+    laws: &[MtuLaw; 7],
+    activation: &[f64; N],
+    l_ce: &[f64; N],
+    l_mtu: &[f64; N],
+    force: &mut [f64; N],
+    rate: &mut [f64; N],
+    mut force_length: impl FnMut(usize, f64) -> f64,
+) {
     // MTU k = 7·leg + i has the law of muscle i.
     let mut elastic = [Elastic::default(); N];
     for leg in 0..N / 7 {
@@ -343,16 +358,63 @@ pub fn contractions<const N: usize>(
             elastic[k] = law.elastic(l_ce[k], l_mtu[k]);
         }
     }
-    let mut force_length = [0.0; N];
+    let mut factor = [0.0; N];
     for k in 0..N {
-        force_length[k] = elastic[k].force_length_exponent.exp();
+        factor[k] = force_length(k, elastic[k].force_length_exponent);
     }
     for leg in 0..N / 7 {
         for (i, law) in laws.iter().enumerate() {
             let k = 7 * leg + i;
-            (force[k], rate[k]) = law.velocity(activation[k], &elastic[k], force_length[k]);
+            (force[k], rate[k]) = law.velocity(activation[k], &elastic[k], factor[k]);
         }
     }
+}
+
+/// The force-length factors `exp(E)` of `N` fibres along a path of nearby lengths (the muscle
+/// substeps of one macro step), each from the fibre's last one: `exp(E) = exp(E_last)·exp(d)`
+/// with `d = E − E_last`, and `exp(d)` by its Taylor polynomial of degree 6. Over a muscle
+/// substep of the default scheme `|d|` stays below 1/64 in all but 0.1 % of the calls, and
+/// there the polynomial's truncation error, `d⁷/7!` < 5·10⁻¹⁷, is below the rounding of
+/// `exp` itself; larger steps and each fibre's first call take `exp`. The exps were 40 % of
+/// the law's instructions and an eighth of the default scheme's (docs/model.md §8.5).
+#[derive(Clone, Copy, Debug)]
+pub struct ForceLengthSeries<const N: usize> {
+    exponent: [f64; N],
+    factor: [f64; N],
+}
+
+impl<const N: usize> Default for ForceLengthSeries<N> {
+    /// No fibre has a last factor yet (NaN exponents: every first call takes `exp`).
+    fn default() -> Self {
+        Self {
+            exponent: [f64::NAN; N],
+            factor: [f64::NAN; N],
+        }
+    }
+}
+
+impl<const N: usize> ForceLengthSeries<N> {
+    /// The largest exponent step taken by the polynomial.
+    pub const MAX_STEP: f64 = 1.0 / 64.0;
+
+    /// `exp(exponent)` for fibre `k`, which becomes the fibre's last factor.
+    pub fn factor(&mut self, k: usize, exponent: f64) -> f64 {
+        let d = exponent - self.exponent[k];
+        // NaN (no last factor) fails the comparison too.
+        let factor = if d.abs() <= Self::MAX_STEP {
+            self.factor[k] * exp_taylor6(d)
+        } else {
+            exponent.exp()
+        };
+        self.exponent[k] = exponent;
+        self.factor[k] = factor;
+        factor
+    }
+}
+
+/// `exp(d)` to degree 6 in `d`, for `|d|` ≤ [`ForceLengthSeries::MAX_STEP`] (Horner form).
+fn exp_taylor6(d: f64) -> f64 {
+    1.0 + d * (1.0 + d * (0.5 + d * (1.0 / 6.0 + d * (1.0 / 24.0 + d * (1.0 / 120.0 + d / 720.0)))))
 }
 
 /// Normalised tendon force `f_se = (ε/ε_ref)²` for ε > 0 (docs/model.md §5.3).
@@ -507,6 +569,42 @@ mod tests {
         for m in [Muscle::Ta, Muscle::Hfl] {
             assert!(b.length[m.index()] > a.length[m.index()], "{m:?}");
         }
+    }
+
+    /// The polynomial is `exp` to rounding over its whole range, and the series is `exp` to a
+    /// few rounding errors along a path of small steps (the muscle substeps), `exp` itself on a
+    /// fibre's first call and after a larger step.
+    #[test]
+    fn force_length_series_follows_exp() {
+        let max = ForceLengthSeries::<2>::MAX_STEP;
+        for i in -1000..=1000 {
+            let d = max * f64::from(i) / 1000.0;
+            let (taylor, exact) = (exp_taylor6(d), d.exp());
+            assert!(
+                (taylor - exact).abs() <= 2.0 * f64::EPSILON * exact,
+                "d = {d}"
+            );
+        }
+        let mut series = ForceLengthSeries::<2>::default();
+        let start = -1.3;
+        assert_eq!(series.factor(1, start), start.exp(), "first call");
+        let mut e = start;
+        for step in [0.01, -0.004, max, -max, 0.0, 0.003, 1e-9] {
+            e += step;
+            let factor = series.factor(1, e);
+            assert!(
+                (factor - e.exp()).abs() <= 8.0 * f64::EPSILON * e.exp(),
+                "step {step}: {factor} against {}",
+                e.exp()
+            );
+        }
+        let jump = e + 2.0 * max;
+        assert_eq!(series.factor(1, jump), jump.exp(), "a larger step");
+        assert_eq!(
+            series.factor(0, -0.2),
+            (-0.2f64).exp(),
+            "another fibre's first"
+        );
     }
 
     #[test]

@@ -28,7 +28,7 @@ use super::dynamics::{
 };
 use crate::body::{coord, HipFrame, Leg, MatQ, Point, VecQ, NQ};
 use crate::contact::{vertical_spring_damper, ContactPoint, Friction, FrictionTrigger, Ground};
-use crate::muscle::contractions;
+use crate::muscle::{contractions_with, ForceLengthSeries};
 
 /// A fixed-step integration scheme; `SimOptions::step` is its (macro) step. The default scheme
 /// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 1 ms / 20
@@ -573,6 +573,7 @@ fn muscles_substepped(
     let mut a: [f64; NM] = core::array::from_fn(|k| x[ACT + k]);
     let mut l: [f64; NM] = core::array::from_fn(|k| x[LCE + k] + hs * ev.lce_rate[k]);
     let mut force_sum = ev.mtu_force;
+    let mut force_length = ForceLengthSeries::<NM>::default();
     for j in 1..substeps {
         let s = f64::from(j) / f64::from(substeps);
         let mut l_mtu = [0.0; NM];
@@ -582,7 +583,9 @@ fn muscles_substepped(
             l_mtu[k] = m0 + s * (m1 - m0);
         }
         let (mut force, mut rate) = ([0.0; NM], [0.0; NM]);
-        contractions(&plant.law, &a, &l, &l_mtu, &mut force, &mut rate);
+        contractions_with(&plant.law, &a, &l, &l_mtu, &mut force, &mut rate, |k, e| {
+            force_length.factor(k, e)
+        });
         for k in 0..NM {
             force_sum[k] += force[k];
             l[k] += hs * rate[k];
