@@ -324,24 +324,12 @@ struct Elastic {
 /// [`MtuLaw::contraction`] of `N` MTUs (MTU `k` has law `laws[k % 7]`: both legs, left first),
 /// stage by stage across them: every elastic stage, then every exp, then every force-velocity
 /// stage. Each MTU's operations are those of `contraction` in its order, so the results are
-/// the same to the bit. A law is a chain of an exp and two dependent divisions; one MTU after
-/// another, the divider waited on each chain in turn, while the stages side by side give it 14
-/// independent divisions at once (docs/model.md §8.5).
+/// the same to the bit when `force_length(k, e)`, the force-length factor of MTU `k` with
+/// exponent `e`, is `e.exp()` (the muscle substeps take it from a [`ForceLengthSeries`]). A law
+/// is a chain of an exp and two dependent divisions; one MTU after another, the divider waited
+/// on each chain in turn, while the stages side by side give it 14 independent divisions at
+/// once (docs/model.md §8.5).
 pub fn contractions<const N: usize>(
-    laws: &[MtuLaw; 7],
-    activation: &[f64; N],
-    l_ce: &[f64; N],
-    l_mtu: &[f64; N],
-    force: &mut [f64; N],
-    rate: &mut [f64; N],
-) {
-    contractions_with(laws, activation, l_ce, l_mtu, force, rate, |_, e| e.exp());
-}
-
-/// [`contractions`] with the force-length factor of MTU `k` and exponent `e` given by
-/// `force_length(k, e)` in place of `e.exp()`: the muscle substeps take it from a
-/// [`ForceLengthSeries`].
-pub fn contractions_with<const N: usize>(
     laws: &[MtuLaw; 7],
     activation: &[f64; N],
     l_ce: &[f64; N],

@@ -300,6 +300,7 @@ impl Plant {
             &mtu_length,
             &mut mtu_force,
             &mut lce_rate,
+            |_, exponent| exponent.exp(),
         );
         for leg in Leg::BOTH {
             let joints = leg.joints();

@@ -28,7 +28,7 @@ use super::dynamics::{
 };
 use crate::body::{coord, HipFrame, Leg, MatQ, Point, VecQ, NQ};
 use crate::contact::{vertical_spring_damper, ContactPoint, Friction, FrictionTrigger, Ground};
-use crate::muscle::{contractions_with, ForceLengthSeries};
+use crate::muscle::{contractions, ForceLengthSeries};
 
 /// A fixed-step integration scheme; `SimOptions::step` is its (macro) step. The default scheme
 /// and step are those of [`SimOptions::default`](super::SimOptions): multirate, 1 ms / 20
@@ -583,7 +583,7 @@ fn muscles_substepped(
             l_mtu[k] = m0 + s * (m1 - m0);
         }
         let (mut force, mut rate) = ([0.0; NM], [0.0; NM]);
-        contractions_with(&plant.law, &a, &l, &l_mtu, &mut force, &mut rate, |k, e| {
+        contractions(&plant.law, &a, &l, &l_mtu, &mut force, &mut rate, |k, e| {
             force_length.factor(k, e)
         });
         for k in 0..NM {
